@@ -12,6 +12,7 @@ mod run_cmd;
 mod table_cmd;
 mod tradeoff;
 mod units;
+mod view_cmd;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -106,6 +107,42 @@ enum Command {
         /// No progress bar
         #[arg(long)]
         quiet: bool,
+        /// Stream the run live to a Rerun viewer (spawns `rerun`; pip install rerun-sdk==0.36.3)
+        #[arg(long)]
+        rerun: bool,
+        /// Stream to a running viewer instead: HOST:PORT (e.g. 127.0.0.1:9876) or a rerun+http:// URL
+        #[arg(long, value_name = "ADDR")]
+        rerun_connect: Option<String>,
+        /// Write the live stream to a Rerun recording instead of a viewer
+        #[arg(long, value_name = "FILE.rrd")]
+        save: Option<PathBuf>,
+        #[command(flatten)]
+        viewer: view_cmd::ViewerArgs,
+    },
+    /// Replay a recorded trajectory into Rerun: a spawned viewer, a running one, or an .rrd file.
+    #[command(
+        after_help = "Examples:\n  cemdem view out/hydrostatic/trajectory.mcap                       # opens a viewer\n  \
+cemdem view out/hydrostatic/trajectory.mcap --save hydro.rrd     # then: rerun hydro.rrd\n  \
+cemdem view out/hydrostatic/trajectory.mcap --connect 127.0.0.1:9876 --color-by speed\n\n\
+The viewer must be the crate's version: pip install rerun-sdk==0.36.3"
+    )]
+    View {
+        /// Trajectory written by `cemdem run`
+        trajectory: PathBuf,
+        /// Write a recording (.rrd) instead of opening a viewer
+        #[arg(long, value_name = "FILE.rrd")]
+        save: Option<PathBuf>,
+        /// Send to a running viewer: HOST:PORT or a rerun+http:// URL
+        #[arg(long, value_name = "ADDR")]
+        connect: Option<String>,
+        /// Replay every K-th frame
+        #[arg(long, default_value_t = 1, value_name = "K")]
+        every: usize,
+        /// No progress output
+        #[arg(long)]
+        quiet: bool,
+        #[command(flatten)]
+        viewer: view_cmd::ViewerArgs,
     },
     /// Export a recorded trajectory: one .vtu per frame plus a .pvd series (ParaView, OVITO).
     #[command(after_help = "Example:\n  cemdem export out/hydrostatic/trajectory.mcap --vtk out/hydrostatic/vtk")]
@@ -177,14 +214,28 @@ fn main() -> ExitCode {
             .map_err(|e| InputError(format!("{e:#}")).into())
             .map(|n| eprintln!("wrote {n} frames to {}", vtk.display())),
         Command::Scenarios => list_scenarios(),
-        Command::Run { scene, out, particles, threads, seed, quiet } => run_cmd::run(run_cmd::RunArgs {
-            scene,
-            out,
-            particles: *particles,
-            threads: *threads,
-            seed: *seed,
-            quiet: *quiet,
-        }),
+        Command::Run { scene, out, particles, threads, seed, quiet, rerun, rerun_connect, save, viewer } => {
+            view_cmd::destination(*rerun, rerun_connect.as_deref(), "--rerun-connect", save.as_deref(), Some(out))
+                .and_then(|dest| {
+                    run_cmd::run(run_cmd::RunArgs {
+                        scene,
+                        out,
+                        particles: *particles,
+                        threads: *threads,
+                        seed: *seed,
+                        quiet: *quiet,
+                        rerun: dest,
+                        viewer: viewer.options()?,
+                    })
+                })
+        }
+        Command::View { trajectory, save, connect, every, quiet, viewer } => {
+            let spawn = connect.is_none() && save.is_none();
+            view_cmd::destination(spawn, connect.as_deref(), "--connect", save.as_deref(), None).and_then(|dest| {
+                let dest = dest.expect("view always has a destination");
+                view_cmd::view(trajectory, &dest, viewer, *every, *quiet)
+            })
+        }
         Command::Bench { pack, steps, threads, json } => bench_cmd::run(pack, *steps, *threads, *json),
         Command::Tradeoff { what, bonds, seed, resolutions } => tradeoff::run(what, *bonds, *seed, resolutions),
     };

@@ -85,3 +85,72 @@ pub fn run_contact_plot(args: &ContactArgs, mode: &str, family: &[f64], out: &Pa
     eprintln!("wrote {}", out.display());
     Ok(())
 }
+
+/// The hydrostatic scenario's key figure: porosity (left axis) and coordination (right axis)
+/// against pressure (log scale, MPa), one marker per stage. Written atomically.
+pub fn plot_compaction(
+    curve: &[scenarios::CurvePoint],
+    initial_porosity: f64,
+    title: &str,
+    out: &Path,
+) -> anyhow::Result<()> {
+    if curve.is_empty() {
+        anyhow::bail!("no stage finished: nothing to plot");
+    }
+    register_fonts();
+    let mpa: Vec<f64> = curve.iter().map(|c| c.pressure / 1e6).collect();
+    let (pmin, pmax) = mpa.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &p| (a.min(p), b.max(p)));
+    let (x0, x1) = ((pmin / 1.5).max(1e-9), pmax * 1.5);
+    let phi: Vec<f64> = curve.iter().map(|c| c.porosity).chain([initial_porosity]).collect();
+    let (phi_lo, phi_hi) = phi.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &p| (a.min(p), b.max(p)));
+    let pad = 0.1 * (phi_hi - phi_lo).max(1e-3);
+    let z_hi = curve.iter().map(|c| c.coordination.max(c.mechanical_coordination)).fold(0.0f64, f64::max);
+    let tmp = out.with_extension("partial.png");
+    {
+        let root = BitMapBackend::new(&tmp, (1000, 650)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 22))
+            .margin(15)
+            .x_label_area_size(50)
+            .y_label_area_size(70)
+            .right_y_label_area_size(70)
+            .build_cartesian_2d((x0..x1).log_scale(), (phi_lo - pad)..(phi_hi + pad))?
+            .set_secondary_coord((x0..x1).log_scale(), 0.0..(z_hi * 1.15).max(1.0));
+        chart.configure_mesh().x_desc("pressure (MPa)").y_desc("porosity").label_style(("sans-serif", 16)).draw()?;
+        chart.configure_secondary_axes().y_desc("coordination number").label_style(("sans-serif", 16)).draw()?;
+        let blue = RGBColor(40, 100, 200);
+        let pts: Vec<(f64, f64)> = mpa.iter().zip(curve).map(|(&p, c)| (p, c.porosity)).collect();
+        chart
+            .draw_series(LineSeries::new(pts.clone(), blue.stroke_width(2)))?
+            .label("porosity")
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], blue.stroke_width(2)));
+        chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, blue.filled())))?;
+        for (k, (name, color)) in
+            [("coordination Z", RGBColor(60, 160, 60)), ("mechanical Z (no rattlers)", RGBColor(200, 90, 40))]
+                .into_iter()
+                .enumerate()
+        {
+            let pts: Vec<(f64, f64)> = mpa
+                .iter()
+                .zip(curve)
+                .map(|(&p, c)| (p, if k == 0 { c.coordination } else { c.mechanical_coordination }))
+                .collect();
+            chart
+                .draw_secondary_series(LineSeries::new(pts.clone(), color.stroke_width(2)))?
+                .label(name)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            chart.draw_secondary_series(pts.iter().map(|&p| TriangleMarker::new(p, 5, color.filled())))?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 15))
+            .draw()?;
+        root.present()?;
+    }
+    std::fs::rename(&tmp, out)?;
+    Ok(())
+}

@@ -13,3 +13,13 @@ pub fn bar(message: &'static str, len: u64) -> ProgressBar {
     bar.set_message(message);
     bar
 }
+
+/// A counter with elapsed time and rate, for work of unknown length.
+pub fn spinner(message: &'static str) -> ProgressBar {
+    let bar = ProgressBar::new_spinner();
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} {msg} [{elapsed_precise}] {pos} ({per_sec})").expect("valid template"),
+    );
+    bar.set_message(message);
+    bar
+}

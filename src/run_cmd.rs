@@ -1,7 +1,9 @@
 //! `cemdem run SCENE.toml --out DIR`: run a scene, write `DIR/summary.json` and
-//! `DIR/trajectory.mcap`.
+//! `DIR/trajectory.mcap` and the key figure `DIR/porosity_vs_pressure.png`; with `--rerun` (or `--rerun-connect`, `--save`) also stream it to Rerun.
 
+use crate::output::frame::Frame;
 use crate::output::mcap_sink::McapSink;
+use crate::output::viewer_options::{Destination, ViewerOptions};
 use crate::InputError;
 use engine::measures::StateMeasures;
 use engine::observer::{Observer, StageReport};
@@ -15,6 +17,10 @@ use std::time::Instant;
 /// Fans the engine's reports out to the trajectory sink and the progress bar, timing output.
 struct Reporter {
     sink: McapSink,
+    #[cfg(feature = "viewer")]
+    viewer: Option<crate::output::rerun_sink::RerunSink>,
+    /// the first error of the viewer stream (the run goes on; reported at the end)
+    viewer_error: Option<String>,
     bar: Option<ProgressBar>,
     stages: usize,
     output_seconds: f64,
@@ -24,11 +30,25 @@ struct Reporter {
 impl Observer for Reporter {
     fn frame(&mut self, sim: &Simulation, m: &StateMeasures) {
         let t = Instant::now();
-        self.sink.frame(sim, m);
+        let frame = Frame::capture(sim, m);
+        self.sink.write_frame(&frame);
+        #[cfg(feature = "viewer")]
+        if let Some(v) = &mut self.viewer {
+            if let Err(e) = v.log_frame(&frame) {
+                self.viewer_error.get_or_insert(format!("{e:#}"));
+            }
+        }
         self.output_seconds += t.elapsed().as_secs_f64();
     }
     fn stage(&mut self, sim: &Simulation, r: &StageReport) {
         self.sink.stage(sim, r);
+        #[cfg(feature = "viewer")]
+        if let Some(v) = &self.viewer {
+            let logged = serde_json::to_value(r).map_err(anyhow::Error::from).and_then(|j| v.log_stage(r.stage, &j));
+            if let Err(e) = logged {
+                self.viewer_error.get_or_insert(format!("{e:#}"));
+            }
+        }
         if let Some(b) = &self.bar {
             b.set_position(r.stage as u64 + 1);
             b.println(format!(
@@ -57,6 +77,9 @@ pub struct RunArgs<'a> {
     pub threads: usize,
     pub seed: Option<u64>,
     pub quiet: bool,
+    /// also stream to Rerun (a spawned viewer, a running one, or an .rrd file)
+    pub rerun: Option<Destination>,
+    pub viewer: ViewerOptions,
 }
 
 pub fn run(a: RunArgs) -> anyhow::Result<()> {
@@ -78,6 +101,24 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     let seed = a.seed.unwrap_or(scene.scene.seed);
     let traj = a.out.join("trajectory.mcap");
     let sink = McapSink::create(&traj, &text, seed)?;
+    #[cfg(feature = "viewer")]
+    let viewer = match &a.rerun {
+        Some(d) => {
+            let about =
+                crate::view_cmd::about_markdown(env!("CARGO_PKG_VERSION"), &seed.to_string(), &text, a.viewer.color_by);
+            Some(crate::output::rerun_sink::RerunSink::open(
+                d,
+                a.viewer.clone(),
+                &a.scene.display().to_string(),
+                &about,
+            )?)
+        }
+        None => None,
+    };
+    #[cfg(not(feature = "viewer"))]
+    if a.rerun.is_some() {
+        anyhow::bail!(crate::view_cmd::VIEWER_MISSING);
+    }
     let bar = if a.quiet {
         None
     } else {
@@ -90,8 +131,16 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         );
         Some(b)
     };
-    let mut reporter =
-        Reporter { sink, bar, stages: scene.loading.pressures.len(), output_seconds: 0.0, started: Instant::now() };
+    let mut reporter = Reporter {
+        sink,
+        #[cfg(feature = "viewer")]
+        viewer,
+        viewer_error: None,
+        bar,
+        stages: scene.loading.pressures.len(),
+        output_seconds: 0.0,
+        started: Instant::now(),
+    };
     let pool = rayon::ThreadPoolBuilder::new().num_threads(a.threads).build()?;
     let wall = Instant::now();
     let result =
@@ -101,6 +150,15 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     }
     let output_seconds = reporter.output_seconds;
     reporter.sink.finish()?;
+    #[cfg(feature = "viewer")]
+    if let Some(v) = reporter.viewer.take() {
+        if let Err(e) = v.finish() {
+            reporter.viewer_error.get_or_insert(format!("{e:#}"));
+        }
+    }
+    if let Some(e) = &reporter.viewer_error {
+        eprintln!("warning: the Rerun stream failed ({e}); the run and its MCAP trajectory are complete");
+    }
     let summary = match result {
         Ok(s) => s,
         Err(RunError::Scene(e)) => return Err(InputError(e.to_string()).into()),
@@ -127,11 +185,17 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         },
         "curve": summary.curve,
     });
+    let figure = a.out.join("porosity_vs_pressure.png");
+    let title = format!(
+        "Hydrostatic compaction: {} ({} particles, seed {})",
+        scene.scene.name, summary.particles, summary.seed
+    );
+    crate::plot::plot_compaction(&summary.curve, summary.initial_porosity, &title, &figure)?;
     let tmp = a.out.join("summary.json.partial");
     std::fs::write(&tmp, serde_json::to_vec_pretty(&doc)?)?;
     std::fs::rename(&tmp, a.out.join("summary.json"))?;
     if !a.quiet {
-        eprintln!("wrote {} and {}", a.out.join("summary.json").display(), traj.display());
+        eprintln!("wrote {}, {} and {}", a.out.join("summary.json").display(), traj.display(), figure.display());
     }
     Ok(())
 }

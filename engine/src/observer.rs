@@ -8,8 +8,11 @@ use crate::simulation::Simulation;
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct StageReport {
     pub stage: usize,
+    /// Pa
     pub target_pressure: f64,
+    /// the step count when the stage ended (steps since the start of the run)
     pub steps: u64,
+    /// simulated time when the stage ended, s
     pub time: f64,
     pub measures: StateMeasures,
     pub equilibrated: bool,

@@ -13,6 +13,7 @@
 //! Metadata records `cemdem` (version, seed) and `scene` (the scene TOML). Every frame ends
 //! its chunk, so a run killed mid-way leaves a file readable up to its last complete frame.
 
+use super::frame::Frame;
 use engine::measures::StateMeasures;
 use engine::observer::{Observer, StageReport};
 use engine::Simulation;
@@ -36,7 +37,7 @@ const CONTACT_SCHEMA: &str = r#"{"title":"cemdem.ContactNetwork","type":"object"
 "step":{"type":"integer"},"time":{"type":"number"},
 "pairs":{"type":"array","items":{"type":"integer"},"description":"id_i0 id_j0 id_i1 id_j1 …"},
 "normal_force":{"type":"array","items":{"type":"number"},"description":"N, per pair"},
-"bond_state":{"type":"array","items":{"type":"integer"},"description":"0 contact (no bond); reserved for bonds"}}}"#;
+"bond_state":{"type":"array","items":{"type":"integer"},"description":"0 contact without cement, 1 bond intact, 2 broken at centre, 3 broken at contact edge, 4 broken at cement edge"}}}"#;
 
 const SCALAR_SCHEMA: &str = r#"{"title":"cemdem.Scalars","type":"object","properties":{
 "step":{"type":"integer"},"time":{"type":"number"},"pressure":{"type":"number","description":"Pa"},
@@ -98,14 +99,17 @@ impl McapSink {
     }
 
     fn write(&mut self, channel: u16, time: f64, value: &serde_json::Value) {
+        self.write_serialized(channel, time, value);
+    }
+
+    fn write_bytes(&mut self, channel: u16, time: f64, bytes: &[u8]) {
         if self.error.is_some() {
             return;
         }
         self.sequence += 1;
         let header =
             MessageHeader { channel_id: channel, sequence: self.sequence, log_time: ns(time), publish_time: ns(time) };
-        let bytes = serde_json::to_vec(value).expect("json");
-        if let Err(e) = self.writer.write_to_known_channel(&header, &bytes) {
+        if let Err(e) = self.writer.write_to_known_channel(&header, bytes) {
             self.error = Some(e.to_string());
         }
     }
@@ -120,46 +124,23 @@ impl McapSink {
     }
 }
 
-impl Observer for McapSink {
-    fn frame(&mut self, sim: &Simulation, m: &StateMeasures) {
-        let p = &sim.particles;
-        let n = p.len();
-        let flat = |v: &[glam::DVec3]| v.iter().flat_map(|x| [x.x, x.y, x.z]).collect::<Vec<f64>>();
-        let t = sim.time;
-        let step = sim.step_count;
-        self.write(
-            self.particles,
-            t,
-            &json!({
-                "step": step, "time": t, "ids": p.id, "positions": flat(&p.position), "velocities": flat(&p.velocity),
-                "radii": p.radius, "generation": p.state.iter().map(|s| s.generation).collect::<Vec<_>>(),
-                "cell_lo": [sim.cell.lo.x, sim.cell.lo.y, sim.cell.lo.z],
-                "cell_lengths": [sim.cell.lengths.x, sim.cell.lengths.y, sim.cell.lengths.z],
-            }),
-        );
-        let (pairs, forces) = sim.contact_network();
-        self.write(
-            self.contacts,
-            t,
-            &json!({"step": step, "time": t, "pairs": pairs, "normal_force": forces, "bond_state": vec![0u8; forces.len()]}),
-        );
-        self.write(
-            self.series,
-            t,
-            &json!({
-                "step": step, "time": t, "pressure": m.pressure, "porosity": m.porosity, "coordination": m.coordination,
-                "mechanical_coordination": m.mechanical_coordination, "kinetic_energy": m.kinetic_energy,
-                "elastic_energy": m.elastic_energy, "unbalanced_force_ratio": m.unbalanced_force_ratio,
-                "crushed_grains": 0, "broken_bonds": 0,
-            }),
-        );
+impl McapSink {
+    /// Write one frame: particles, contacts, scalars and the Foxglove scene; then end the
+    /// chunk, so that everything up to this frame survives a kill.
+    pub fn write_frame(&mut self, f: &Frame) {
+        let t = f.particles.time;
+        self.write_serialized(self.particles, t, &f.particles);
+        self.write_serialized(self.contacts, t, &f.contacts);
+        if let Some(series) = &f.series {
+            self.write_serialized(self.series, t, series);
+        }
         let secs = t.floor() as u64;
         let nanos = ((t - t.floor()) * 1e9).round() as u64;
-        let spheres: Vec<serde_json::Value> = (0..n)
+        let spheres: Vec<serde_json::Value> = (0..f.len())
             .map(|i| {
-                let x = p.position[i];
-                let d = 2.0 * p.radius[i];
-                json!({"pose": {"position": {"x": x.x, "y": x.y, "z": x.z}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+                let [x, y, z] = f.position(i);
+                let d = 2.0 * f.particles.radii[i];
+                json!({"pose": {"position": {"x": x, "y": y, "z": z}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
                        "size": {"x": d, "y": d, "z": d}, "color": {"r": 0.55, "g": 0.7, "b": 0.9, "a": 1.0}})
             })
             .collect();
@@ -171,12 +152,24 @@ impl Observer for McapSink {
                 "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": false, "metadata": [], "spheres": spheres,
                 "arrows": [], "cubes": [], "cylinders": [], "lines": [], "triangles": [], "texts": [], "models": []}]}),
         );
-        // end the chunk: everything up to this frame survives a kill
         if self.error.is_none() {
             if let Err(e) = self.writer.flush() {
                 self.error = Some(e.to_string());
             }
         }
+    }
+
+    fn write_serialized<T: serde::Serialize>(&mut self, channel: u16, time: f64, value: &T) {
+        match serde_json::to_vec(value) {
+            Ok(bytes) => self.write_bytes(channel, time, &bytes),
+            Err(e) => self.error = Some(e.to_string()),
+        }
+    }
+}
+
+impl Observer for McapSink {
+    fn frame(&mut self, sim: &Simulation, m: &StateMeasures) {
+        self.write_frame(&Frame::capture(sim, m));
     }
 
     fn stage(&mut self, _sim: &Simulation, report: &StageReport) {

@@ -1,0 +1,295 @@
+//! One recorded moment of a run, as every output sees it: the MCAP trajectory stores frames,
+//! the VTK export and the Rerun viewer read them back (or take them live from the engine).
+//!
+//! The three message types are the JSON bodies of the MCAP channels `/particles`,
+//! `/contacts` and `/series` (see `mcap_sink`); their field names are the file format.
+
+use engine::measures::StateMeasures;
+use engine::Simulation;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+
+/// `/particles` (`cemdem.ParticleFrame`): the particle state, SI.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct ParticleMessage {
+    pub step: u64,
+    /// simulated time, s
+    pub time: f64,
+    pub ids: Vec<u64>,
+    /// x0 y0 z0 x1 …, m
+    pub positions: Vec<f64>,
+    /// vx0 vy0 vz0 …, m/s
+    pub velocities: Vec<f64>,
+    /// m
+    pub radii: Vec<f64>,
+    /// crushed-fragment generation, 0 = intact grain
+    pub generation: Vec<u32>,
+    /// lower corner of the periodic cell, m
+    pub cell_lo: [f64; 3],
+    /// edge lengths of the periodic cell, m
+    pub cell_lengths: [f64; 3],
+}
+
+/// `/contacts` (`cemdem.ContactNetwork`): contacts (and, with cement, bonds) of a frame.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct ContactMessage {
+    pub step: u64,
+    pub time: f64,
+    /// particle ids, id_i0 id_j0 id_i1 id_j1 …
+    pub pairs: Vec<u64>,
+    /// magnitude of the normal force of each pair, N
+    pub normal_force: Vec<f64>,
+    /// [`BondState`] code of each pair (0: a contact without cement)
+    pub bond_state: Vec<u8>,
+}
+
+/// State of a pair's cement. The codes are those of `ContactMessage::bond_state`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum BondState {
+    /// grain–grain contact, no cement
+    Contact = 0,
+    Intact = 1,
+    /// cement failed at the bond centre (soft cement, point contact)
+    BrokenAtCentre = 2,
+    /// cement failed at the edge of the direct contact (soft cement, precompacted)
+    BrokenAtContactEdge = 3,
+    /// cement failed at its outer edge (stiff cement)
+    BrokenAtCementEdge = 4,
+}
+
+impl BondState {
+    pub const ALL: [BondState; 5] = [
+        BondState::Contact,
+        BondState::Intact,
+        BondState::BrokenAtCentre,
+        BondState::BrokenAtContactEdge,
+        BondState::BrokenAtCementEdge,
+    ];
+
+    pub fn label(self) -> &'static str {
+        match self {
+            BondState::Contact => "contact (no cement)",
+            BondState::Intact => "bond intact",
+            BondState::BrokenAtCentre => "bond broken at centre",
+            BondState::BrokenAtContactEdge => "bond broken at contact edge",
+            BondState::BrokenAtCementEdge => "bond broken at cement edge",
+        }
+    }
+}
+
+/// `/series` (`cemdem.Scalars`): the scalar measures of a frame, SI.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct SeriesMessage {
+    pub step: u64,
+    pub time: f64,
+    /// −tr σ / 3 of the Love–Weber stress, Pa, compression positive
+    pub pressure: f64,
+    pub porosity: f64,
+    pub coordination: f64,
+    pub mechanical_coordination: f64,
+    /// J
+    pub kinetic_energy: f64,
+    /// J
+    pub elastic_energy: f64,
+    pub unbalanced_force_ratio: f64,
+    pub crushed_grains: u64,
+    pub broken_bonds: u64,
+}
+
+/// A frame: particles, the contact network and the scalar measures at one step.
+#[derive(Clone, Debug, Default)]
+pub struct Frame {
+    pub particles: ParticleMessage,
+    pub contacts: ContactMessage,
+    pub series: Option<SeriesMessage>,
+}
+
+fn flatten(v: &[glam::DVec3]) -> Vec<f64> {
+    v.iter().flat_map(|x| [x.x, x.y, x.z]).collect()
+}
+
+impl Frame {
+    /// Take a frame of a running simulation.
+    pub fn capture(sim: &Simulation, m: &StateMeasures) -> Frame {
+        let p = &sim.particles;
+        let (step, time) = (sim.step_count, sim.time);
+        let (pairs, normal_force) = sim.contact_network();
+        let bond_state = vec![BondState::Contact as u8; normal_force.len()];
+        Frame {
+            particles: ParticleMessage {
+                step,
+                time,
+                ids: p.id.clone(),
+                positions: flatten(&p.position),
+                velocities: flatten(&p.velocity),
+                radii: p.radius.clone(),
+                generation: p.state.iter().map(|s| u32::from(s.generation)).collect(),
+                cell_lo: sim.cell.lo.to_array(),
+                cell_lengths: sim.cell.lengths.to_array(),
+            },
+            contacts: ContactMessage { step, time, pairs, normal_force, bond_state },
+            series: Some(SeriesMessage {
+                step,
+                time,
+                pressure: m.pressure,
+                porosity: m.porosity,
+                coordination: m.coordination,
+                mechanical_coordination: m.mechanical_coordination,
+                kinetic_energy: m.kinetic_energy,
+                elastic_energy: m.elastic_energy,
+                unbalanced_force_ratio: m.unbalanced_force_ratio,
+                crushed_grains: p.state.iter().filter(|s| s.generation > 0).count() as u64,
+                broken_bonds: 0,
+            }),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.particles.radii.len()
+    }
+
+    pub fn position(&self, i: usize) -> [f64; 3] {
+        let x = &self.particles.positions[3 * i..3 * i + 3];
+        [x[0], x[1], x[2]]
+    }
+
+    pub fn speed(&self, i: usize) -> f64 {
+        let v = &self.particles.velocities[3 * i..3 * i + 3];
+        (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+    }
+
+    /// The contacts as particle indices of this frame (pairs naming unknown ids are skipped),
+    /// with the branch vector from the first to the second particle (minimum image, m), the
+    /// normal force (N) and the bond state code.
+    pub fn contact_geometry(&self) -> Vec<ContactGeometry> {
+        let index: HashMap<u64, usize> = self.particles.ids.iter().enumerate().map(|(i, id)| (*id, i)).collect();
+        let l = self.particles.cell_lengths;
+        let c = &self.contacts;
+        c.pairs
+            .chunks_exact(2)
+            .enumerate()
+            .filter_map(|(k, pair)| {
+                let (&a, &b) = (index.get(&pair[0])?, index.get(&pair[1])?);
+                let (xa, xb) = (self.position(a), self.position(b));
+                let mut branch = [0.0; 3];
+                for d in 0..3 {
+                    let mut x = xb[d] - xa[d];
+                    if l[d] > 0.0 {
+                        x -= l[d] * (x / l[d]).round();
+                    }
+                    branch[d] = x;
+                }
+                Some(ContactGeometry {
+                    i: a,
+                    j: b,
+                    branch,
+                    normal_force: c.normal_force.get(k).copied().unwrap_or(0.0),
+                    bond_state: c.bond_state.get(k).copied().unwrap_or(0),
+                })
+            })
+            .collect()
+    }
+
+    /// Mean stress in each grain, Pa, compression positive:
+    /// `p_i = (1 / 3V_i) Σ_c F_n,c ℓ_i,c`, with `V_i = 4πR_i³/3` and `ℓ_i,c` the distance from the
+    /// grain's centre to the contact point (the middle of the overlap, `R_i − δ/2`). This is
+    /// the trace of the grain's average stress tensor `(1/V_i) Σ_c x_c ⊗ f_c`; tangential
+    /// forces are normal to `x_c` and do not enter it. Summed over grains,
+    /// `Σ_i p_i V_i = V_cell · p` with `p` the Love–Weber pressure of the pack.
+    pub fn grain_pressure(&self) -> Vec<f64> {
+        let r = &self.particles.radii;
+        let mut sum = vec![0.0; r.len()];
+        for c in self.contact_geometry() {
+            let d = (c.branch[0].powi(2) + c.branch[1].powi(2) + c.branch[2].powi(2)).sqrt();
+            let half_overlap = 0.5 * (r[c.i] + r[c.j] - d);
+            sum[c.i] += c.normal_force * (r[c.i] - half_overlap);
+            sum[c.j] += c.normal_force * (r[c.j] - half_overlap);
+        }
+        sum.iter().zip(r).map(|(s, &ri)| s / (4.0 * std::f64::consts::PI * ri.powi(3))).collect()
+    }
+}
+
+/// One contact of a frame in particle indices.
+#[derive(Clone, Copy, Debug)]
+pub struct ContactGeometry {
+    pub i: usize,
+    pub j: usize,
+    /// from particle i to particle j (minimum periodic image), m
+    pub branch: [f64; 3],
+    pub normal_force: f64,
+    pub bond_state: u8,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A grain squeezed by six equal contacts: p = 6 F ℓ / (3 · 4πR³/3).
+    #[test]
+    fn grain_pressure_of_six_equal_contacts_is_the_hand_value() {
+        let (radius, overlap, force) = (1e-3, 1e-6, 5.0);
+        let d = 2.0 * radius - overlap;
+        let mut positions = vec![0.0, 0.0, 0.0];
+        let mut pairs = Vec::new();
+        for (k, axis) in
+            [[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]]
+                .iter()
+                .enumerate()
+        {
+            positions.extend(axis.iter().map(|a| a * d));
+            pairs.extend([0, k as u64 + 1]);
+        }
+        let n = 7;
+        let frame = Frame {
+            particles: ParticleMessage {
+                ids: (0..n as u64).collect(),
+                positions,
+                velocities: vec![0.0; 3 * n],
+                radii: vec![radius; n],
+                generation: vec![0; n],
+                cell_lengths: [1.0; 3],
+                ..Default::default()
+            },
+            contacts: ContactMessage {
+                pairs,
+                normal_force: vec![force; 6],
+                bond_state: vec![0; 6],
+                ..Default::default()
+            },
+            series: None,
+        };
+        let p = frame.grain_pressure();
+        let lever = radius - overlap / 2.0;
+        let expected = 6.0 * force * lever / (4.0 * std::f64::consts::PI * radius.powi(3));
+        assert!((p[0] / expected - 1.0).abs() < 1e-14, "{} vs {expected}", p[0]);
+        let outer = force * lever / (4.0 * std::f64::consts::PI * radius.powi(3));
+        assert!(p[1..].iter().all(|x| (x / outer - 1.0).abs() < 1e-14));
+    }
+
+    /// Contacts across a periodic face use the minimum image.
+    #[test]
+    fn contact_branch_uses_the_minimum_image() {
+        let frame = Frame {
+            particles: ParticleMessage {
+                ids: vec![7, 9],
+                positions: vec![0.05, 0.5, 0.5, 0.95, 0.5, 0.5],
+                velocities: vec![0.0; 6],
+                radii: vec![0.06; 2],
+                generation: vec![0; 2],
+                cell_lengths: [1.0; 3],
+                ..Default::default()
+            },
+            contacts: ContactMessage {
+                pairs: vec![7, 9],
+                normal_force: vec![1.0],
+                bond_state: vec![0],
+                ..Default::default()
+            },
+            series: None,
+        };
+        let c = frame.contact_geometry();
+        assert_eq!(c.len(), 1);
+        assert!((c[0].branch[0] + 0.1).abs() < 1e-12, "{:?}", c[0].branch);
+    }
+}

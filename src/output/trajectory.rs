@@ -1,0 +1,95 @@
+//! Reading a recorded trajectory (`trajectory.mcap` written by `cemdem run`) back into frames,
+//! for the VTK export and the Rerun replay. A file cut short (a killed run) yields its
+//! complete frames and says where it stopped.
+
+use super::frame::{ContactMessage, Frame, ParticleMessage, SeriesMessage};
+use anyhow::Context;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// What a trajectory holds besides its frames.
+#[derive(Debug, Default)]
+pub struct TrajectoryInfo {
+    /// end-of-stage summaries (`/stages`), in order
+    pub stages: Vec<serde_json::Value>,
+    /// why reading stopped before the end of the file, if it did
+    pub truncated: Option<String>,
+    pub frames: usize,
+}
+
+/// The metadata records of a trajectory (`cemdem`: version, seed; `scene`: toml).
+pub fn metadata(path: &Path) -> anyhow::Result<BTreeMap<String, BTreeMap<String, String>>> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    mcap::MessageStream::new(&bytes).map_err(|e| anyhow::anyhow!("{}: not an MCAP file ({e})", path.display()))?;
+    Ok(metadata_of(&bytes))
+}
+
+/// Metadata sit before the first chunk (`cemdem run` writes them first); a cut file has no
+/// summary section, so the records are read linearly.
+fn metadata_of(bytes: &[u8]) -> BTreeMap<String, BTreeMap<String, String>> {
+    let mut out = BTreeMap::new();
+    if let Ok(reader) = mcap::read::LinearReader::new(bytes) {
+        for record in reader {
+            match record {
+                Ok(mcap::records::Record::Metadata(m)) => {
+                    out.insert(m.name.clone(), m.metadata.clone());
+                }
+                Ok(mcap::records::Record::Chunk { .. }) | Err(_) => break,
+                Ok(_) => {}
+            }
+        }
+    }
+    out
+}
+
+/// Decode every frame of `path` in order and hand it to `visit`; returns what else the file
+/// holds. Messages of a frame share its step; `/contacts` and `/series` follow `/particles`.
+pub fn for_each_frame(
+    path: &Path,
+    mut visit: impl FnMut(Frame) -> anyhow::Result<()>,
+) -> anyhow::Result<TrajectoryInfo> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut info = TrajectoryInfo::default();
+    let stream =
+        mcap::MessageStream::new(&bytes).map_err(|e| anyhow::anyhow!("{}: not an MCAP file ({e})", path.display()))?;
+    let mut current: Option<Frame> = None;
+    for message in stream {
+        let m = match message {
+            Ok(m) => m,
+            Err(e) => {
+                info.truncated = Some(e.to_string());
+                break;
+            }
+        };
+        let what = || format!("{}: message on {}", path.display(), m.channel.topic);
+        match m.channel.topic.as_str() {
+            "/particles" => {
+                let particles: ParticleMessage = serde_json::from_slice(&m.data).with_context(what)?;
+                if let Some(done) = current.take() {
+                    info.frames += 1;
+                    visit(done)?;
+                }
+                current = Some(Frame { particles, ..Default::default() });
+            }
+            "/contacts" => {
+                let contacts: ContactMessage = serde_json::from_slice(&m.data).with_context(what)?;
+                if let Some(f) = current.as_mut().filter(|f| f.particles.step == contacts.step) {
+                    f.contacts = contacts;
+                }
+            }
+            "/series" => {
+                let series: SeriesMessage = serde_json::from_slice(&m.data).with_context(what)?;
+                if let Some(f) = current.as_mut().filter(|f| f.particles.step == series.step) {
+                    f.series = Some(series);
+                }
+            }
+            "/stages" => info.stages.push(serde_json::from_slice(&m.data).with_context(what)?),
+            _ => {}
+        }
+    }
+    if let Some(done) = current.take() {
+        info.frames += 1;
+        visit(done)?;
+    }
+    Ok(info)
+}
