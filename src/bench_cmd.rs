@@ -12,13 +12,31 @@ use serde_json::json;
 use std::path::Path;
 use std::time::Instant;
 
-pub const YOUNG: f64 = 66892666287.663445;
-pub const POISSON: f64 = 0.27657760090960776;
-pub const DENSITY: f64 = 2500.0;
-pub const RESTITUTION: f64 = 0.5;
-pub const FRICTION: f64 = 0.5;
-pub const TIME_STEP: f64 = 1.5e-8;
-pub const SKIN: f64 = 2.5e-5;
+/// The kit's physics (`../shared/bench/README.md`), SI.
+#[derive(Clone, Copy, Debug)]
+pub struct BenchPhysics {
+    pub young: f64,
+    pub poisson: f64,
+    pub density: f64,
+    pub restitution: f64,
+    pub friction: f64,
+    pub time_step: f64,
+    pub skin: f64,
+}
+
+impl Default for BenchPhysics {
+    fn default() -> Self {
+        Self {
+            young: 66892666287.663445,
+            poisson: 0.27657760090960776,
+            density: 2500.0,
+            restitution: 0.5,
+            friction: 0.5,
+            time_step: 1.5e-8,
+            skin: 2.5e-5,
+        }
+    }
+}
 
 pub fn run(pack: &Path, steps: u64, threads: usize, json_out: bool) -> anyhow::Result<()> {
     if steps == 0 {
@@ -29,9 +47,10 @@ pub fn run(pack: &Path, steps: u64, threads: usize, json_out: bool) -> anyhow::R
     }
     let pack = Pack::read(pack).map_err(|e| InputError(e.to_string()))?;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
-    let law = HertzMindlin::new(YOUNG, POISSON, RESTITUTION, FRICTION);
+    let b = BenchPhysics::default();
+    let law = HertzMindlin::new(b.young, b.poisson, b.restitution, b.friction);
     let (sim, seconds, p0) = pool.install(|| {
-        let mut sim = Simulation::new(&pack, DENSITY, law, TIME_STEP, SKIN);
+        let mut sim = Simulation::new(&pack, b.density, law, b.time_step, b.skin);
         let p0 = sim.pressure();
         let t = Instant::now();
         for _ in 0..steps {

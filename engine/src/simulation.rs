@@ -482,7 +482,8 @@ impl Simulation {
         }
     }
 
-    /// Touching pairs as particle ids `[i0, j0, i1, j1, …]` and their normal-force magnitudes.
+    /// Touching pairs as particle ids `[i0, j0, i1, j1, …]` and their normal forces, N,
+    /// compression positive (a damped contact that is separating fast can pull: negative).
     pub fn contact_network(&self) -> (Vec<u64>, Vec<f64>) {
         let p = &self.particles;
         let nl = &self.neighbors;
@@ -496,7 +497,7 @@ impl Simulation {
             let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
             let d = self.cell.minimum_image(p.position[i] - p.position[j]);
             pairs.extend([p.id[i], p.id[j]]);
-            forces.push(o.force_on_i.dot(d.normalize()).abs());
+            forces.push(o.force_on_i.dot(d.normalize()));
         }
         (pairs, forces)
     }

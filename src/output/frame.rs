@@ -37,7 +37,7 @@ pub struct ContactMessage {
     pub time: f64,
     /// particle ids, id_i0 id_j0 id_i1 id_j1 …
     pub pairs: Vec<u64>,
-    /// magnitude of the normal force of each pair, N
+    /// normal force of each pair, N, compression positive
     pub normal_force: Vec<f64>,
     /// [`BondState`] code of each pair (0: a contact without cement)
     pub bond_state: Vec<u8>,
@@ -191,7 +191,7 @@ impl Frame {
             .collect()
     }
 
-    /// Mean stress in each grain, Pa, compression positive:
+    /// Mean stress in each grain, Pa, compression positive (`F_n` signed, compression positive):
     /// `p_i = (1 / 3V_i) Σ_c F_n,c ℓ_i,c`, with `V_i = 4πR_i³/3` and `ℓ_i,c` the distance from the
     /// grain's centre to the contact point (the middle of the overlap, `R_i − δ/2`). This is
     /// the trace of the grain's average stress tensor `(1/V_i) Σ_c x_c ⊗ f_c`; tangential
@@ -265,6 +265,38 @@ mod tests {
         assert!((p[0] / expected - 1.0).abs() < 1e-14, "{} vs {expected}", p[0]);
         let outer = force * lever / (4.0 * std::f64::consts::PI * radius.powi(3));
         assert!(p[1..].iter().all(|x| (x / outer - 1.0).abs() < 1e-14));
+    }
+
+    /// Σ_i p_i V_i = V_cell · p: the grains' mean stresses add up to the Love–Weber pressure
+    /// that the engine computes from the full contact forces (shared bench pack, after some
+    /// steps so that tangential forces and damping are present).
+    #[test]
+    fn grain_pressures_add_up_to_the_love_weber_pressure() {
+        use engine::contact::HertzMindlin;
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/bench/packs/pack_10000.txt");
+        let pack = engine::Pack::read(std::path::Path::new(path)).expect("the shared bench pack");
+        let b = crate::bench_cmd::BenchPhysics::default();
+        let mut sim = Simulation::new(
+            &pack,
+            b.density,
+            HertzMindlin::new(b.young, b.poisson, b.restitution, b.friction),
+            b.time_step,
+            b.skin,
+        );
+        for _ in 0..300 {
+            sim.step();
+        }
+        let m = sim.measures();
+        let f = Frame::capture(&sim, &m);
+        let volume_weighted: f64 = f
+            .grain_pressure()
+            .iter()
+            .zip(&f.particles.radii)
+            .map(|(p, r)| p * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3))
+            .sum();
+        let expected = m.volume * m.pressure;
+        assert!(m.contacts > 1000 && m.pressure > 0.0);
+        assert!((volume_weighted / expected - 1.0).abs() < 1e-9, "{volume_weighted} vs {expected}");
     }
 
     /// Contacts across a periodic face use the minimum image.

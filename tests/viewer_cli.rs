@@ -1,0 +1,228 @@
+//! Rerun contracts: `cemdem view TRAJ.mcap --save FILE.rrd` and `cemdem run --save FILE.rrd`
+//! write recordings that the official Rerun CLI of the crate's version (`pip install
+//! rerun-sdk==0.36.3`, installed by the test) verifies and lists with the particle, contact,
+//! bond and time-series entities; bad viewer flags exit 2 and write nothing.
+#![cfg(feature = "viewer")]
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+const RERUN_VERSION: &str = "0.36.3";
+
+fn cemdem() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_cemdem"))
+}
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("cemdem-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The official `rerun` CLI, from `pip install rerun-sdk==RERUN_VERSION` in a venv made once.
+fn rerun_cli() -> &'static Path {
+    static CLI: OnceLock<PathBuf> = OnceLock::new();
+    CLI.get_or_init(|| {
+        let venv = root().join("target").join("pyenv-rerun");
+        let py = venv.join("bin").join("python");
+        if !py.exists() {
+            assert!(Command::new("python3").args(["-m", "venv"]).arg(&venv).status().unwrap().success());
+        }
+        let pkg = format!("rerun-sdk=={RERUN_VERSION}");
+        assert!(
+            Command::new(&py).args(["-m", "pip", "install", "-q", &pkg]).status().unwrap().success(),
+            "pip install {pkg} failed"
+        );
+        let cli = venv.join("bin").join("rerun");
+        // no usage reports from the test machine
+        Command::new(&cli).args(["analytics", "disable"]).output().unwrap();
+        let v = Command::new(&cli).arg("--version").output().unwrap();
+        let v = String::from_utf8_lossy(&v.stdout);
+        assert!(v.contains(RERUN_VERSION), "rerun --version: {v}");
+        cli
+    })
+}
+
+/// `rerun rrd verify` passes, and `rerun rrd print` lists these rows per entity path of the
+/// recording store (its chunk summaries, e.g. `… with 68 rows (…) - /pack/grains - data
+/// columns: [Points3D:colors …]`): entity → (rows, columns).
+fn rrd_entities(rrd: &Path) -> BTreeMap<String, (u64, String)> {
+    let verify = Command::new(rerun_cli()).args(["rrd", "verify"]).arg(rrd).output().unwrap();
+    assert!(verify.status.success(), "rrd verify: {}", String::from_utf8_lossy(&verify.stderr));
+    let print = Command::new(rerun_cli()).args(["rrd", "print"]).arg(rrd).output().unwrap();
+    assert!(print.status.success(), "rrd print: {}", String::from_utf8_lossy(&print.stderr));
+    let mut out: BTreeMap<String, (u64, String)> = BTreeMap::new();
+    for line in String::from_utf8_lossy(&print.stdout).lines().filter(|l| l.starts_with("Chunk(")) {
+        let rows: u64 = line.split(" with ").nth(1).and_then(|r| r.split(' ').next()).unwrap().parse().unwrap();
+        let rest = line.split(") - ").nth(1).unwrap();
+        let (entity, columns) = rest.split_once(" - data columns: ").unwrap();
+        let e = out.entry(entity.to_string()).or_default();
+        e.0 += rows;
+        e.1.push_str(columns);
+    }
+    out
+}
+
+fn run_small(out: &Path, extra: &[&str]) -> std::process::Output {
+    cemdem()
+        .arg("run")
+        .arg(root().join("scenarios/hydrostatic-uncemented.toml"))
+        .arg("--out")
+        .arg(out)
+        .args(["--particles", "300", "--threads", "2", "--quiet"])
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+fn frames_in(mcap: &Path) -> u64 {
+    // `cemdem export` counts the frames with the same reader `view` uses; the MCAP test in
+    // run_cli.rs checks that count against the official Python reader
+    let vtk = mcap.with_extension("vtk");
+    let e = cemdem().arg("export").arg(mcap).arg("--vtk").arg(&vtk).output().unwrap();
+    assert!(e.status.success());
+    std::fs::read_dir(&vtk).unwrap().filter(|f| f.as_ref().unwrap().path().extension().unwrap() == "vtu").count() as u64
+}
+
+#[test]
+fn saved_recordings_are_read_by_the_official_rerun_cli_with_pack_bond_and_series_entities() {
+    let out = tmpdir("rerun");
+    let live = out.join("live.rrd");
+    let r = run_small(&out, &["--save", live.to_str().unwrap()]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(out.join("summary.json").exists() && out.join("porosity_vs_pressure.png").exists());
+    let traj = out.join("trajectory.mcap");
+    let frames = frames_in(&traj);
+    assert!(frames > 10, "{frames} frames");
+    let replay = out.join("replay.rrd");
+    let v = cemdem().arg("view").arg(&traj).arg("--save").arg(&replay).output().unwrap();
+    assert!(v.status.success(), "{}", String::from_utf8_lossy(&v.stderr));
+    for rrd in [&replay, &live] {
+        let e = rrd_entities(rrd);
+        let names: Vec<&String> = e.keys().collect();
+        // one row per frame for the pack, the network and every series
+        for entity in [
+            "/pack/grains",
+            "/pack/contacts",
+            "/pack/bonds",
+            "/pack/crushed",
+            "/pack/cell",
+            "/plots/pressure/MPa",
+            "/plots/porosity",
+            "/plots/coordination/all",
+            "/plots/coordination/mechanical",
+            "/plots/damage/crushed_grains",
+            "/plots/damage/broken_bonds",
+        ] {
+            let (rows, columns) =
+                e.get(entity).unwrap_or_else(|| panic!("{entity} missing in {}: {names:?}", rrd.display()));
+            // + the static row of the series style or the bond-state annotation context
+            let statics = u64::from(entity.starts_with("/plots") || entity == "/pack/bonds");
+            let expected = frames + statics;
+            assert_eq!(*rows, expected, "{entity} in {}: {columns}", rrd.display());
+        }
+        assert!(e["/pack/grains"].1.contains("Points3D:positions") && e["/pack/grains"].1.contains("Points3D:radii"));
+        assert!(e["/pack/bonds"].1.contains("AnnotationContext:context"), "bond states carry class labels");
+        assert!(e["/pack/contacts"].1.contains("LineStrips3D:strips"));
+        assert_eq!(e["/log/stages"].0, 7, "a log line per stage");
+        assert!(e.contains_key("/about"));
+    }
+    std::fs::remove_dir_all(&out).ok();
+}
+
+#[test]
+fn a_truncated_trajectory_replays_its_complete_frames() {
+    let out = tmpdir("rerun-cut");
+    let r = run_small(&out, &[]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let bytes = std::fs::read(out.join("trajectory.mcap")).unwrap();
+    let cut = out.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let rrd = out.join("cut.rrd");
+    let v = cemdem().arg("view").arg(&cut).arg("--save").arg(&rrd).output().unwrap();
+    assert!(v.status.success(), "{}", String::from_utf8_lossy(&v.stderr));
+    assert!(String::from_utf8_lossy(&v.stderr).contains("ends early"));
+    let e = rrd_entities(&rrd);
+    let full = frames_in(&out.join("trajectory.mcap"));
+    let rows = e["/pack/grains"].0;
+    assert!(rows >= 1 && rows < full, "{rows} of {full}");
+    std::fs::remove_dir_all(&out).ok();
+}
+
+#[test]
+fn bad_viewer_flags_exit_2_and_write_nothing() {
+    let out = tmpdir("rerun-bad");
+    let missing = out.join("missing.mcap");
+    let rrd = out.join("x.rrd");
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (
+            vec!["view".into(), missing.display().to_string(), "--save".into(), rrd.display().to_string()],
+            "no such file",
+        ),
+        (
+            vec![
+                "view".into(),
+                missing.display().to_string(),
+                "--save".into(),
+                out.join("x.txt").display().to_string(),
+            ],
+            ".rrd",
+        ),
+        (
+            vec!["view".into(), missing.display().to_string(), "--save".into(), "/nonexistent/dir/x.rrd".into()],
+            "does not exist",
+        ),
+        (vec!["view".into(), missing.display().to_string(), "--connect".into(), "localhost".into()], "HOST:PORT"),
+        (
+            vec![
+                "view".into(),
+                missing.display().to_string(),
+                "--every".into(),
+                "0".into(),
+                "--save".into(),
+                rrd.display().to_string(),
+            ],
+            "--every",
+        ),
+        (
+            vec![
+                "run".into(),
+                root().join("scenarios/hydrostatic-uncemented.toml").display().to_string(),
+                "--out".into(),
+                out.join("o").display().to_string(),
+                "--rerun".into(),
+                "--save".into(),
+                rrd.display().to_string(),
+            ],
+            "choose one",
+        ),
+        (
+            vec![
+                "run".into(),
+                root().join("scenarios/hydrostatic-uncemented.toml").display().to_string(),
+                "--out".into(),
+                out.join("o").display().to_string(),
+                "--save".into(),
+                rrd.display().to_string(),
+                "--max-contacts".into(),
+                "0".into(),
+            ],
+            "--max-contacts",
+        ),
+    ];
+    for (args, needle) in cases {
+        let o = cemdem().args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: '{err}' lacks '{needle}'");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    assert!(!rrd.exists() && !out.join("x.rrd.partial").exists() && !out.join("o").exists(), "nothing written");
+    std::fs::remove_dir_all(&out).ok();
+}
