@@ -87,7 +87,8 @@ pub fn run_contact_plot(args: &ContactArgs, mode: &str, family: &[f64], out: &Pa
 }
 
 /// The hydrostatic scenario's key figure: porosity (left axis) and coordination (right axis)
-/// against pressure (log scale, MPa), one marker per stage. Written atomically.
+/// against pressure (log scale, MPa), one marker per stage; the loose (initial) porosity is
+/// given in the caption. Written atomically.
 pub fn plot_compaction(
     curve: &[scenarios::CurvePoint],
     initial_porosity: f64,
@@ -101,7 +102,7 @@ pub fn plot_compaction(
     let mpa: Vec<f64> = curve.iter().map(|c| c.pressure / 1e6).collect();
     let (pmin, pmax) = mpa.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &p| (a.min(p), b.max(p)));
     let (x0, x1) = ((pmin / 1.5).max(1e-9), pmax * 1.5);
-    let phi: Vec<f64> = curve.iter().map(|c| c.porosity).chain([initial_porosity]).collect();
+    let phi: Vec<f64> = curve.iter().map(|c| c.porosity).collect();
     let (phi_lo, phi_hi) = phi.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &p| (a.min(p), b.max(p)));
     let pad = 0.1 * (phi_hi - phi_lo).max(1e-3);
     let z_hi = curve.iter().map(|c| c.coordination.max(c.mechanical_coordination)).fold(0.0f64, f64::max);
@@ -109,8 +110,9 @@ pub fn plot_compaction(
     {
         let root = BitMapBackend::new(&tmp, (1000, 650)).into_drawing_area();
         root.fill(&WHITE)?;
+        let caption = format!("{title}; loose porosity {initial_porosity:.3}");
         let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 22))
+            .caption(caption, ("sans-serif", 22))
             .margin(15)
             .x_label_area_size(50)
             .y_label_area_size(70)
