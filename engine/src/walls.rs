@@ -7,7 +7,7 @@ use crate::contact::{damping, HertzMindlin, PairConstants, PairInput};
 use glam::DVec3;
 use parry3d_f64::math::Pose;
 use parry3d_f64::query;
-use parry3d_f64::shape::{Ball, HalfSpace, SharedShape};
+use parry3d_f64::shape::{Ball, HalfSpace, SharedShape, TriMesh};
 
 /// One static wall.
 #[derive(Clone)]
@@ -39,6 +39,47 @@ impl Wall {
             Wall::plane(hi, -DVec3::Y),
             Wall::plane(hi, -DVec3::Z),
         ]
+    }
+
+    /// A triangle mesh wall (vertices in m, triangles as vertex indices). Triangles act from
+    /// both sides, so an open surface (a funnel, a silo's lateral wall) works as a container;
+    /// a sphere touching several triangles feels the deepest contact only, so facets should
+    /// be small against the grains where the surface curves.
+    pub fn mesh(vertices: Vec<DVec3>, triangles: Vec<[u32; 3]>) -> Result<Self, String> {
+        let n = vertices.len();
+        if let Some(t) = triangles.iter().find(|t| t.iter().any(|&v| v as usize >= n)) {
+            return Err(format!("triangle {t:?} names a vertex beyond the {n} given"));
+        }
+        let mesh = TriMesh::new(vertices, triangles).map_err(|e| format!("invalid triangle mesh: {e:?}"))?;
+        Ok(Wall { shape: SharedShape::new(mesh), pose: Pose::IDENTITY })
+    }
+
+    /// A cylindrical container about the z axis: the lateral surface of radius `radius` from
+    /// `bottom_center` up by `height`, as `segments` flat facets, plus the bottom disc. The
+    /// facets' inscribed radius is `radius · cos(π / segments)`.
+    pub fn cylinder_container(bottom_center: DVec3, radius: f64, height: f64, segments: u32) -> Result<Self, String> {
+        if segments < 3 || !(radius > 0.0 && height > 0.0) {
+            return Err(format!(
+                "cylinder container: radius {radius} and height {height} must be > 0, segments {segments} ≥ 3"
+            ));
+        }
+        let mut vertices = Vec::with_capacity(2 * segments as usize + 1);
+        for k in 0..segments {
+            let phi = std::f64::consts::TAU * f64::from(k) / f64::from(segments);
+            let rim = bottom_center + radius * DVec3::new(phi.cos(), phi.sin(), 0.0);
+            vertices.push(rim);
+            vertices.push(rim + DVec3::new(0.0, 0.0, height));
+        }
+        vertices.push(bottom_center);
+        let center = 2 * segments;
+        let mut triangles = Vec::with_capacity(3 * segments as usize);
+        for k in 0..segments {
+            let (a, b) = (2 * k, 2 * ((k + 1) % segments));
+            triangles.push([a, b, a + 1]);
+            triangles.push([b, b + 1, a + 1]);
+            triangles.push([center, b, a]);
+        }
+        Wall::mesh(vertices, triangles)
     }
 
     /// Overlap and outward normal (from the wall toward the sphere) of a sphere, if touching.

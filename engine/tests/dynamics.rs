@@ -156,3 +156,82 @@ fn sphere_resting_in_a_parry3d_box_stays_at_rest() {
     assert!(moved < 1e-6 * delta, "moved {moved} m (δ = {delta} m)");
     assert!(sim.particles.velocity[0].length() < 1e-9);
 }
+
+/// A sphere on a triangle-mesh floor (two triangles) under gravity: the mesh carries the
+/// weight at the Hertz equilibrium overlap from the first step, and the sphere stays there.
+#[test]
+fn sphere_resting_on_a_triangle_mesh_floor_stays_at_rest_at_the_hertz_overlap() {
+    use engine::walls::Wall;
+    let r = 1e-4;
+    let law = HertzMindlin::new(E, NU, 0.5, 0.5);
+    let mass = 4.0 / 3.0 * std::f64::consts::PI * r * r * r * RHO;
+    let g = 9.81;
+    let delta = (mass * g / (4.0 / 3.0 * law.e_eff * r.sqrt())).powf(2.0 / 3.0);
+    let z0 = 1e-3;
+    let floor = Wall::mesh(
+        vec![
+            DVec3::new(0.0, 0.0, z0),
+            DVec3::new(4e-3, 0.0, z0),
+            DVec3::new(4e-3, 4e-3, z0),
+            DVec3::new(0.0, 4e-3, z0),
+        ],
+        vec![[0, 1, 2], [0, 2, 3]],
+    )
+    .unwrap();
+    // off the diagonal edge shared by the two triangles
+    let start = DVec3::new(2.7e-3, 1.1e-3, z0 + r - delta);
+    let pack = Pack {
+        cell: PeriodicCell::new(DVec3::ZERO, DVec3::splat(4e-3)),
+        ids: vec![1],
+        positions: vec![start],
+        radii: vec![r],
+    };
+    let dt = 0.1 * Simulation::rayleigh_time(r, RHO, E / (2.0 * (1.0 + NU)), NU);
+    let mut sim = Simulation::new(&pack, RHO, law, dt, 0.2 * r);
+    sim.options.gravity = DVec3::new(0.0, 0.0, -g);
+    sim.set_walls(vec![floor]);
+    assert!(sim.particles.force[0].length() < 1e-7 * mass * g, "{:?}", sim.particles.force[0]);
+    for _ in 0..20_000 {
+        sim.step();
+    }
+    let moved = (sim.particles.position[0] - start).length();
+    assert!(moved < 1e-6 * delta, "moved {moved} m (δ = {delta} m)");
+}
+
+/// A sphere pressed into the lateral wall of a faceted cylinder container (at a facet's
+/// centre, where the wall is flat at the inscribed radius) feels the Hertz force of a sphere
+/// on a plane, F = (4/3) E* √R δ^{3/2}, pointing to the axis.
+#[test]
+fn cylinder_container_pushes_a_sphere_toward_its_axis_with_the_hertz_force() {
+    use engine::walls::Wall;
+    let (r, radius, segments) = (1e-4, 1e-3, 48u32);
+    let law = HertzMindlin::new(E, NU, 0.5, 0.5);
+    let centre = DVec3::new(2e-3, 2e-3, 1e-3);
+    let wall = Wall::cylinder_container(centre, radius, 2e-3, segments).unwrap();
+    let inscribed = radius * (std::f64::consts::PI / f64::from(segments)).cos();
+    let delta = 1e-7;
+    // the centre of facet k = 5 is at angle (k + 1/2) 2π/segments
+    let phi = (5.5) * std::f64::consts::TAU / f64::from(segments);
+    let outward = DVec3::new(phi.cos(), phi.sin(), 0.0);
+    let position = centre + DVec3::new(0.0, 0.0, 1e-3) + outward * (inscribed - r + delta);
+    let pack = Pack {
+        cell: PeriodicCell::new(DVec3::ZERO, DVec3::splat(4e-3)),
+        ids: vec![1],
+        positions: vec![position],
+        radii: vec![r],
+    };
+    let dt = 0.1 * Simulation::rayleigh_time(r, RHO, E / (2.0 * (1.0 + NU)), NU);
+    let mut sim = Simulation::new(&pack, RHO, law, dt, 0.2 * r);
+    sim.set_walls(vec![wall]);
+    let f = sim.particles.force[0];
+    let hertz = 4.0 / 3.0 * law.e_eff * r.sqrt() * delta.powf(1.5);
+    assert!((f.length() / hertz - 1.0).abs() < 1e-6, "{} vs {hertz}", f.length());
+    assert!((f.normalize() + outward).length() < 1e-9, "direction {:?}", f.normalize());
+    // and a sphere well inside touches nothing
+    assert!(Wall::cylinder_container(centre, radius, 2e-3, segments)
+        .unwrap()
+        .contact(centre + DVec3::new(0.0, 0.0, 1e-3), r)
+        .is_none());
+    assert!(Wall::cylinder_container(centre, radius, 2e-3, 2).is_err());
+    assert!(Wall::mesh(vec![DVec3::ZERO], vec![[0, 1, 2]]).is_err());
+}
