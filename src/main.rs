@@ -210,7 +210,7 @@ fn main() -> ExitCode {
         Command::Contact { mode, contact, json } => contact_cmd::run_contact(contact, mode, *json),
         Command::ContactPlot { mode, contact, family, out } => plot::run_contact_plot(contact, mode, family, out),
         Command::Table(t) => table_cmd::run(t),
-        Command::Export { trajectory, vtk } => output::vtk::export(trajectory, vtk)
+        Command::Export { trajectory, vtk } => output::vtk::export(trajectory, vtk, false)
             .map_err(|e| InputError(format!("{e:#}")).into())
             .map(|n| eprintln!("wrote {n} frames to {}", vtk.display())),
         Command::Scenarios => list_scenarios(),

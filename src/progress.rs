@@ -14,12 +14,19 @@ pub fn bar(message: &'static str, len: u64) -> ProgressBar {
     bar
 }
 
-/// A counter with elapsed time and rate, for work of unknown length.
-pub fn spinner(message: &'static str) -> ProgressBar {
-    let bar = ProgressBar::new_spinner();
-    bar.set_style(
-        ProgressStyle::with_template("{spinner} {msg} [{elapsed_precise}] {pos} ({per_sec})").expect("valid template"),
-    );
-    bar.set_message(message);
-    bar
+/// Progress over the frames of a trajectory: a bar with ETA when the count is known (a
+/// complete file's summary), else a counter with the rate.
+pub fn frames_bar(message: &'static str, frames: Option<u64>) -> ProgressBar {
+    match frames {
+        Some(n) => bar(message, n),
+        None => {
+            let bar = ProgressBar::new_spinner();
+            bar.set_style(
+                ProgressStyle::with_template("{spinner} {msg} [{elapsed_precise}] {pos} frames ({per_sec})")
+                    .expect("valid template"),
+            );
+            bar.set_message(message);
+            bar
+        }
+    }
 }

@@ -72,7 +72,7 @@ up to the 98th percentile of the frame\n* bonds: class = bond state (intact, bro
 #[cfg(feature = "viewer")]
 pub fn view(trajectory: &Path, dest: &Destination, v: &ViewerArgs, every: usize, quiet: bool) -> anyhow::Result<()> {
     use crate::output::rerun_sink::RerunSink;
-    use crate::output::trajectory::{for_each_frame, metadata};
+    use crate::output::trajectory::Trajectory;
     if every == 0 {
         return Err(InputError("--every = 0: valid 1 and up".into()).into());
     }
@@ -80,24 +80,26 @@ pub fn view(trajectory: &Path, dest: &Destination, v: &ViewerArgs, every: usize,
     if !trajectory.is_file() {
         return Err(InputError(format!("cannot read {}: no such file", trajectory.display())).into());
     }
-    let meta = metadata(trajectory).map_err(|e| InputError(format!("{e:#}")))?;
+    let file = Trajectory::open(trajectory).map_err(|e| InputError(format!("{e:#}")))?;
+    let meta = file.metadata();
     let get = |rec: &str, key: &str| meta.get(rec).and_then(|m| m.get(key)).cloned().unwrap_or_else(|| "?".into());
     let about = about_markdown(&get("cemdem", "version"), &get("cemdem", "seed"), &get("scene", "toml"), v.color_by);
     let mut sink = RerunSink::open(dest, options, &trajectory.display().to_string(), &about)?;
-    let bar = (!quiet).then(|| crate::progress::spinner("replaying frames"));
+    let bar = (!quiet).then(|| crate::progress::frames_bar("replaying", file.frame_count()));
     let (mut seen, mut logged) = (0usize, 0usize);
-    let info = for_each_frame(trajectory, |f| {
-        if seen % every == 0 {
-            sink.log_frame(&f)?;
-            logged += 1;
-        }
-        seen += 1;
-        if let Some(b) = &bar {
-            b.set_position(seen as u64);
-        }
-        Ok(())
-    })
-    .map_err(|e| InputError(format!("{e:#}")))?;
+    let info = file
+        .for_each_frame(|f| {
+            if seen % every == 0 {
+                sink.log_frame(&f)?;
+                logged += 1;
+            }
+            seen += 1;
+            if let Some(b) = &bar {
+                b.set_position(seen as u64);
+            }
+            Ok(())
+        })
+        .map_err(|e| InputError(format!("{e:#}")))?;
     for (s, stage) in info.stages.iter().enumerate() {
         sink.log_stage(s, stage)?;
     }

@@ -52,9 +52,12 @@ fn rerun_cli() -> &'static Path {
 /// `rerun rrd verify` passes, and `rerun rrd print` lists these rows per entity path of the
 /// recording store (its chunk summaries, e.g. `… with 68 rows (…) - /pack/grains - data
 /// columns: [Points3D:colors …]`): entity → (rows, columns).
-fn rrd_entities(rrd: &Path) -> BTreeMap<String, (u64, String)> {
-    let verify = Command::new(rerun_cli()).args(["rrd", "verify"]).arg(rrd).output().unwrap();
-    assert!(verify.status.success(), "rrd verify: {}", String::from_utf8_lossy(&verify.stderr));
+/// (`verify` off for a stream cut by Ctrl-C, which has no footer.)
+fn rrd_entities_of(rrd: &Path, verify: bool) -> BTreeMap<String, (u64, String)> {
+    if verify {
+        let v = Command::new(rerun_cli()).args(["rrd", "verify"]).arg(rrd).output().unwrap();
+        assert!(v.status.success(), "rrd verify: {}", String::from_utf8_lossy(&v.stderr));
+    }
     let print = Command::new(rerun_cli()).args(["rrd", "print"]).arg(rrd).output().unwrap();
     assert!(print.status.success(), "rrd print: {}", String::from_utf8_lossy(&print.stderr));
     let mut out: BTreeMap<String, (u64, String)> = BTreeMap::new();
@@ -67,6 +70,10 @@ fn rrd_entities(rrd: &Path) -> BTreeMap<String, (u64, String)> {
         e.1.push_str(columns);
     }
     out
+}
+
+fn rrd_entities(rrd: &Path) -> BTreeMap<String, (u64, String)> {
+    rrd_entities_of(rrd, true)
 }
 
 fn run_small(out: &Path, extra: &[&str]) -> std::process::Output {
@@ -224,5 +231,39 @@ fn bad_viewer_flags_exit_2_and_write_nothing() {
         assert!(!err.contains("panicked"), "{err}");
     }
     assert!(!rrd.exists() && !out.join("x.rrd.partial").exists() && !out.join("o").exists(), "nothing written");
+    std::fs::remove_dir_all(&out).ok();
+}
+
+/// `run --rerun-connect` streams live over gRPC: the official `rerun --port P --save FILE`
+/// receives every frame and writes a recording it reads back.
+#[test]
+fn live_stream_reaches_a_running_rerun_server() {
+    let out = tmpdir("rerun-live");
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let received = out.join("received.rrd");
+    let mut server = Command::new(rerun_cli())
+        .args(["--port", &port.to_string(), "--save"])
+        .arg(&received)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // wait until it listens
+    let t0 = std::time::Instant::now();
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(t0.elapsed().as_secs() < 60, "rerun server did not start");
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    let addr = format!("127.0.0.1:{port}");
+    let r = run_small(&out.join("run"), &["--rerun-connect", &addr]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    // Ctrl-C ends the server and closes its file
+    Command::new("kill").args(["-INT", &server.id().to_string()]).status().unwrap();
+    server.wait().unwrap();
+    let frames = frames_in(&out.join("run").join("trajectory.mcap"));
+    let e = rrd_entities_of(&received, false);
+    assert_eq!(e["/pack/grains"].0, frames);
+    assert_eq!(e["/plots/pressure/MPa"].0, frames + 1);
     std::fs::remove_dir_all(&out).ok();
 }

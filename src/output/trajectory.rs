@@ -17,41 +17,62 @@ pub struct TrajectoryInfo {
     pub frames: usize,
 }
 
-/// The metadata records of a trajectory (`cemdem`: version, seed; `scene`: toml).
-pub fn metadata(path: &Path) -> anyhow::Result<BTreeMap<String, BTreeMap<String, String>>> {
-    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-    mcap::MessageStream::new(&bytes).map_err(|e| anyhow::anyhow!("{}: not an MCAP file ({e})", path.display()))?;
-    Ok(metadata_of(&bytes))
+/// A trajectory file, read into memory.
+pub struct Trajectory {
+    path: std::path::PathBuf,
+    bytes: Vec<u8>,
 }
 
-/// Metadata sit before the first chunk (`cemdem run` writes them first); a cut file has no
-/// summary section, so the records are read linearly.
-fn metadata_of(bytes: &[u8]) -> BTreeMap<String, BTreeMap<String, String>> {
-    let mut out = BTreeMap::new();
-    if let Ok(reader) = mcap::read::LinearReader::new(bytes) {
-        for record in reader {
-            match record {
-                Ok(mcap::records::Record::Metadata(m)) => {
-                    out.insert(m.name.clone(), m.metadata.clone());
+impl Trajectory {
+    /// Read `path`; fails unless it starts like an MCAP file.
+    pub fn open(path: &Path) -> anyhow::Result<Self> {
+        let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+        mcap::MessageStream::new(&bytes).map_err(|e| anyhow::anyhow!("{}: not an MCAP file ({e})", path.display()))?;
+        Ok(Self { path: path.to_path_buf(), bytes })
+    }
+
+    /// The metadata records (`cemdem`: version, seed; `scene`: toml). They sit before the
+    /// first chunk (`cemdem run` writes them first); a cut file has no summary section, so
+    /// the records are read linearly.
+    pub fn metadata(&self) -> BTreeMap<String, BTreeMap<String, String>> {
+        let mut out = BTreeMap::new();
+        if let Ok(reader) = mcap::read::LinearReader::new(&self.bytes) {
+            for record in reader {
+                match record {
+                    Ok(mcap::records::Record::Metadata(m)) => {
+                        out.insert(m.name.clone(), m.metadata.clone());
+                    }
+                    Ok(mcap::records::Record::Chunk { .. }) | Err(_) => break,
+                    Ok(_) => {}
                 }
-                Ok(mcap::records::Record::Chunk { .. }) | Err(_) => break,
-                Ok(_) => {}
             }
         }
+        out
     }
-    out
+
+    /// The number of frames from the file's summary statistics; `None` for a cut file.
+    pub fn frame_count(&self) -> Option<u64> {
+        let summary = mcap::Summary::read(&self.bytes).ok()??;
+        let channel = summary.channels.values().find(|c| c.topic == "/particles")?.id;
+        summary.stats?.channel_message_counts.get(&channel).copied()
+    }
+
+    /// Decode every frame in order and hand it to `visit`; returns what else the file
+    /// holds. Messages of a frame share its step; `/contacts` and `/series` follow
+    /// `/particles`.
+    pub fn for_each_frame(&self, visit: impl FnMut(Frame) -> anyhow::Result<()>) -> anyhow::Result<TrajectoryInfo> {
+        decode_frames(&self.path, &self.bytes, visit)
+    }
 }
 
-/// Decode every frame of `path` in order and hand it to `visit`; returns what else the file
-/// holds. Messages of a frame share its step; `/contacts` and `/series` follow `/particles`.
-pub fn for_each_frame(
+fn decode_frames(
     path: &Path,
+    bytes: &[u8],
     mut visit: impl FnMut(Frame) -> anyhow::Result<()>,
 ) -> anyhow::Result<TrajectoryInfo> {
-    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut info = TrajectoryInfo::default();
     let stream =
-        mcap::MessageStream::new(&bytes).map_err(|e| anyhow::anyhow!("{}: not an MCAP file ({e})", path.display()))?;
+        mcap::MessageStream::new(bytes).map_err(|e| anyhow::anyhow!("{}: not an MCAP file ({e})", path.display()))?;
     let mut current: Option<Frame> = None;
     for message in stream {
         let m = match message {

@@ -5,28 +5,36 @@
 //! files back with Python's `meshio`.
 
 use super::frame::Frame;
-use super::trajectory::for_each_frame;
+use super::trajectory::Trajectory;
 use anyhow::Context;
 use std::fmt::Write as _;
 use std::path::Path;
 
 /// Export every particle frame of `mcap_path` into `out_dir`; returns the number of frames.
 /// A truncated trajectory exports its complete frames and reports where it stopped.
-pub fn export(mcap_path: &Path, out_dir: &Path) -> anyhow::Result<usize> {
+pub fn export(mcap_path: &Path, out_dir: &Path, quiet: bool) -> anyhow::Result<usize> {
     if !mcap_path.is_file() {
         anyhow::bail!("cannot read {}: no such file", mcap_path.display());
     }
+    let file = Trajectory::open(mcap_path)?;
+    let bar = (!quiet).then(|| crate::progress::frames_bar("exporting", file.frame_count()));
     std::fs::create_dir_all(out_dir).with_context(|| format!("cannot create {}", out_dir.display()))?;
     let mut pvd =
         String::from("<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n<Collection>\n");
     let mut k = 0usize;
-    let info = for_each_frame(mcap_path, |f| {
+    let info = file.for_each_frame(|f| {
         let name = format!("frame_{k:05}.vtu");
         write_vtu(&out_dir.join(&name), &f)?;
         let _ = writeln!(pvd, "<DataSet timestep=\"{:e}\" part=\"0\" file=\"{name}\"/>", f.particles.time);
         k += 1;
+        if let Some(b) = &bar {
+            b.set_position(k as u64);
+        }
         Ok(())
     })?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
     if let Some(why) = &info.truncated {
         eprintln!("warning: {} ends early ({why}); exported the {k} complete frames before it", mcap_path.display());
     }
