@@ -79,6 +79,7 @@ pub struct RunArgs<'a> {
     pub quiet: bool,
     /// also stream to Rerun (a spawned viewer, a running one, or an .rrd file)
     pub rerun: Option<Destination>,
+    #[cfg_attr(not(feature = "viewer"), allow(dead_code))]
     pub viewer: ViewerOptions,
 }
 

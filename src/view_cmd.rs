@@ -59,6 +59,7 @@ pub fn destination(
 }
 
 /// The markdown shown under `/about`: what made the recording and how to read it.
+#[cfg_attr(not(feature = "viewer"), allow(dead_code))]
 pub fn about_markdown(version: &str, seed: &str, scene_toml: &str, color: ColorBy) -> String {
     format!(
         "# cemdem {version}\n\nseed: {seed}\n\n## Legend\n\n* grains: true radii; colour = {}\n\
