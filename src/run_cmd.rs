@@ -101,7 +101,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     std::fs::create_dir_all(a.out).map_err(|e| InputError(format!("--out {}: {e}", a.out.display())))?;
     let seed = a.seed.unwrap_or(scene.scene.seed);
     let traj = a.out.join("trajectory.mcap");
-    let sink = McapSink::create(&traj, &text, seed)?;
+    // the viewer first: a viewer that cannot start leaves no trajectory behind
     #[cfg(feature = "viewer")]
     let viewer = match &a.rerun {
         Some(d) => {
@@ -120,6 +120,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     if a.rerun.is_some() {
         anyhow::bail!(crate::view_cmd::VIEWER_MISSING);
     }
+    let sink = McapSink::create(&traj, &text, seed)?;
     let bar = if a.quiet {
         None
     } else {
