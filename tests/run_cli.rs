@@ -6,19 +6,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
-fn cemdem() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_cemdem"))
-}
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("cemdem-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+mod common;
+use common::{cemdem, root, tmpdir};
 
 /// A virtual environment with the official `mcap` reader, created once per test run.
 fn python_with_mcap() -> &'static Path {

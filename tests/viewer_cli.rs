@@ -11,19 +11,8 @@ use std::sync::OnceLock;
 
 const RERUN_VERSION: &str = "0.36.3";
 
-fn cemdem() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_cemdem"))
-}
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("cemdem-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+mod common;
+use common::{cemdem, root, tmpdir};
 
 /// The official `rerun` CLI, from `pip install rerun-sdk==RERUN_VERSION` in a venv made once.
 fn rerun_cli() -> &'static Path {

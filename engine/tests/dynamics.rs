@@ -124,6 +124,18 @@ fn results_are_bit_identical_for_one_and_two_threads() {
     assert_eq!(a.2.to_bits(), b.2.to_bits());
 }
 
+/// One sphere of radius `r` at `position` in a 4 mm periodic cell, dt = 0.1 T_R.
+fn lone_sphere(law: HertzMindlin, position: DVec3, r: f64) -> Simulation {
+    let pack = Pack {
+        cell: PeriodicCell::new(DVec3::ZERO, DVec3::splat(4e-3)),
+        ids: vec![1],
+        positions: vec![position],
+        radii: vec![r],
+    };
+    let dt = 0.1 * Simulation::rayleigh_time(r, RHO, E / (2.0 * (1.0 + NU)), NU);
+    Simulation::new(&pack, RHO, law, dt, 0.2 * r)
+}
+
 /// A sphere resting on the floor of a parry3d box container under gravity stays at rest at
 /// the Hertz equilibrium overlap δ = (m g / ((4/3) E* √R))^{2/3}.
 #[test]
@@ -137,14 +149,7 @@ fn sphere_resting_in_a_parry3d_box_stays_at_rest() {
     let lo = DVec3::splat(1e-3);
     let hi = DVec3::splat(2e-3);
     let start = DVec3::new(1.5e-3, 1.5e-3, lo.z + r - delta);
-    let pack = Pack {
-        cell: PeriodicCell::new(DVec3::ZERO, DVec3::splat(4e-3)),
-        ids: vec![1],
-        positions: vec![start],
-        radii: vec![r],
-    };
-    let dt = 0.1 * Simulation::rayleigh_time(r, RHO, E / (2.0 * (1.0 + NU)), NU);
-    let mut sim = Simulation::new(&pack, RHO, law, dt, 0.2 * r);
+    let mut sim = lone_sphere(law, start, r);
     sim.options.gravity = DVec3::new(0.0, 0.0, -g);
     sim.set_walls(Wall::box_container(lo, hi));
     // the floor carries the weight exactly at the start
@@ -180,14 +185,7 @@ fn sphere_resting_on_a_triangle_mesh_floor_stays_at_rest_at_the_hertz_overlap() 
     .unwrap();
     // off the diagonal edge shared by the two triangles
     let start = DVec3::new(2.7e-3, 1.1e-3, z0 + r - delta);
-    let pack = Pack {
-        cell: PeriodicCell::new(DVec3::ZERO, DVec3::splat(4e-3)),
-        ids: vec![1],
-        positions: vec![start],
-        radii: vec![r],
-    };
-    let dt = 0.1 * Simulation::rayleigh_time(r, RHO, E / (2.0 * (1.0 + NU)), NU);
-    let mut sim = Simulation::new(&pack, RHO, law, dt, 0.2 * r);
+    let mut sim = lone_sphere(law, start, r);
     sim.options.gravity = DVec3::new(0.0, 0.0, -g);
     sim.set_walls(vec![floor]);
     assert!(sim.particles.force[0].length() < 1e-7 * mass * g, "{:?}", sim.particles.force[0]);
@@ -214,14 +212,7 @@ fn cylinder_container_pushes_a_sphere_toward_its_axis_with_the_hertz_force() {
     let phi = (5.5) * std::f64::consts::TAU / f64::from(segments);
     let outward = DVec3::new(phi.cos(), phi.sin(), 0.0);
     let position = centre + DVec3::new(0.0, 0.0, 1e-3) + outward * (inscribed - r + delta);
-    let pack = Pack {
-        cell: PeriodicCell::new(DVec3::ZERO, DVec3::splat(4e-3)),
-        ids: vec![1],
-        positions: vec![position],
-        radii: vec![r],
-    };
-    let dt = 0.1 * Simulation::rayleigh_time(r, RHO, E / (2.0 * (1.0 + NU)), NU);
-    let mut sim = Simulation::new(&pack, RHO, law, dt, 0.2 * r);
+    let mut sim = lone_sphere(law, position, r);
     sim.set_walls(vec![wall]);
     let f = sim.particles.force[0];
     let hertz = 4.0 / 3.0 * law.e_eff * r.sqrt() * delta.powf(1.5);
