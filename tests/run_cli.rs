@@ -7,22 +7,12 @@ use std::process::Command;
 use std::sync::OnceLock;
 
 mod common;
-use common::{cemdem, root, tmpdir};
+use common::{cemdem, root, tmpdir, venv_with};
 
 /// A virtual environment with the official `mcap` reader, created once per test run.
 fn python_with_mcap() -> &'static Path {
     static PY: OnceLock<PathBuf> = OnceLock::new();
-    PY.get_or_init(|| {
-        let venv = root().join("target").join("pyenv-mcap");
-        let py = venv.join("bin").join("python");
-        if !py.exists() {
-            let ok = Command::new("python3").args(["-m", "venv"]).arg(&venv).status().unwrap().success();
-            assert!(ok, "python3 -m venv failed");
-        }
-        let ok = Command::new(&py).args(["-m", "pip", "install", "-q", "mcap==1.2.2"]).status().unwrap().success();
-        assert!(ok, "pip install mcap failed");
-        py
-    })
+    PY.get_or_init(|| venv_with("pyenv-mcap", &["mcap==1.2.2"]).join("python"))
 }
 
 fn read_mcap(path: &Path, truncated: bool) -> serde_json::Value {

@@ -12,23 +12,13 @@ use std::sync::OnceLock;
 const RERUN_VERSION: &str = "0.36.3";
 
 mod common;
-use common::{cemdem, root, tmpdir};
+use common::{cemdem, root, tmpdir, venv_with};
 
 /// The official `rerun` CLI, from `pip install rerun-sdk==RERUN_VERSION` in a venv made once.
 fn rerun_cli() -> &'static Path {
     static CLI: OnceLock<PathBuf> = OnceLock::new();
     CLI.get_or_init(|| {
-        let venv = root().join("target").join("pyenv-rerun");
-        let py = venv.join("bin").join("python");
-        if !py.exists() {
-            assert!(Command::new("python3").args(["-m", "venv"]).arg(&venv).status().unwrap().success());
-        }
-        let pkg = format!("rerun-sdk=={RERUN_VERSION}");
-        assert!(
-            Command::new(&py).args(["-m", "pip", "install", "-q", &pkg]).status().unwrap().success(),
-            "pip install {pkg} failed"
-        );
-        let cli = venv.join("bin").join("rerun");
+        let cli = venv_with("pyenv-rerun", &[&format!("rerun-sdk=={RERUN_VERSION}")]).join("rerun");
         // no usage reports from the test machine
         Command::new(&cli).args(["analytics", "disable"]).output().unwrap();
         let v = Command::new(&cli).arg("--version").output().unwrap();
@@ -156,61 +146,23 @@ fn bad_viewer_flags_exit_2_and_write_nothing() {
     let out = tmpdir("rerun-bad");
     let missing = out.join("missing.mcap");
     let rrd = out.join("x.rrd");
+    let (m, r) = (missing.display().to_string(), rrd.display().to_string());
+    let scene = root().join("scenarios/hydrostatic-uncemented.toml").display().to_string();
+    let o = out.join("o").display().to_string();
+    let view =
+        |extra: &[&str]| -> Vec<String> { ["view", m.as_str()].iter().chain(extra).map(|x| x.to_string()).collect() };
+    let run = |extra: &[&str]| -> Vec<String> {
+        ["run", scene.as_str(), "--out", o.as_str()].iter().chain(extra).map(|x| x.to_string()).collect()
+    };
+    let txt = out.join("x.txt").display().to_string();
     let cases: Vec<(Vec<String>, &str)> = vec![
-        (
-            vec!["view".into(), missing.display().to_string(), "--save".into(), rrd.display().to_string()],
-            "no such file",
-        ),
-        (
-            vec![
-                "view".into(),
-                missing.display().to_string(),
-                "--save".into(),
-                out.join("x.txt").display().to_string(),
-            ],
-            ".rrd",
-        ),
-        (
-            vec!["view".into(), missing.display().to_string(), "--save".into(), "/nonexistent/dir/x.rrd".into()],
-            "does not exist",
-        ),
-        (vec!["view".into(), missing.display().to_string(), "--connect".into(), "localhost".into()], "HOST:PORT"),
-        (
-            vec![
-                "view".into(),
-                missing.display().to_string(),
-                "--every".into(),
-                "0".into(),
-                "--save".into(),
-                rrd.display().to_string(),
-            ],
-            "--every",
-        ),
-        (
-            vec![
-                "run".into(),
-                root().join("scenarios/hydrostatic-uncemented.toml").display().to_string(),
-                "--out".into(),
-                out.join("o").display().to_string(),
-                "--rerun".into(),
-                "--save".into(),
-                rrd.display().to_string(),
-            ],
-            "choose one",
-        ),
-        (
-            vec![
-                "run".into(),
-                root().join("scenarios/hydrostatic-uncemented.toml").display().to_string(),
-                "--out".into(),
-                out.join("o").display().to_string(),
-                "--save".into(),
-                rrd.display().to_string(),
-                "--max-contacts".into(),
-                "0".into(),
-            ],
-            "--max-contacts",
-        ),
+        (view(&["--save", &r]), "no such file"),
+        (view(&["--save", &txt]), ".rrd"),
+        (view(&["--save", "/nonexistent/dir/x.rrd"]), "does not exist"),
+        (view(&["--connect", "localhost"]), "HOST:PORT"),
+        (view(&["--every", "0", "--save", &r]), "--every"),
+        (run(&["--rerun", "--save", &r]), "choose one"),
+        (run(&["--save", &r, "--max-contacts", "0"]), "--max-contacts"),
     ];
     for (args, needle) in cases {
         let o = cemdem().args(&args).output().unwrap();

@@ -18,3 +18,22 @@ pub fn tmpdir(name: &str) -> PathBuf {
     std::fs::create_dir_all(&d).unwrap();
     d
 }
+
+/// `target/<name>` made a Python virtual environment holding `packages` (pip specs); returns
+/// its `bin` directory. Idempotent: pip skips what is installed.
+pub fn venv_with(name: &str, packages: &[&str]) -> PathBuf {
+    let venv = root().join("target").join(name);
+    let bin = venv.join("bin");
+    if !bin.join("python").exists() {
+        let ok = Command::new("python3").args(["-m", "venv"]).arg(&venv).status().unwrap().success();
+        assert!(ok, "python3 -m venv {} failed", venv.display());
+    }
+    let ok = Command::new(bin.join("python"))
+        .args(["-m", "pip", "install", "-q"])
+        .args(packages)
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "pip install {packages:?} failed");
+    bin
+}
