@@ -191,16 +191,23 @@ impl Frame {
             .collect()
     }
 
-    /// Mean stress in each grain, Pa, compression positive (`F_n` signed, compression positive):
+    /// [`Frame::grain_pressure_of`] with this frame's contacts.
+    #[cfg(test)]
+    pub fn grain_pressure(&self) -> Vec<f64> {
+        self.grain_pressure_of(&self.contact_geometry())
+    }
+
+    /// Mean stress in each grain from the frame's contacts (`contact_geometry`), Pa,
+    /// compression positive (`F_n` signed, compression positive):
     /// `p_i = (1 / 3V_i) Σ_c F_n,c ℓ_i,c`, with `V_i = 4πR_i³/3` and `ℓ_i,c` the distance from the
     /// grain's centre to the contact point (the middle of the overlap, `R_i − δ/2`). This is
     /// the trace of the grain's average stress tensor `(1/V_i) Σ_c x_c ⊗ f_c`; tangential
     /// forces are normal to `x_c` and do not enter it. Summed over grains,
     /// `Σ_i p_i V_i = V_cell · p` with `p` the Love–Weber pressure of the pack.
-    pub fn grain_pressure(&self) -> Vec<f64> {
+    pub fn grain_pressure_of(&self, contacts: &[ContactGeometry]) -> Vec<f64> {
         let r = &self.particles.radii;
         let mut sum = vec![0.0; r.len()];
-        for c in self.contact_geometry() {
+        for c in contacts {
             let d = (c.branch[0].powi(2) + c.branch[1].powi(2) + c.branch[2].powi(2)).sqrt();
             let half_overlap = 0.5 * (r[c.i] + r[c.j] - d);
             sum[c.i] += c.normal_force * (r[c.i] - half_overlap);

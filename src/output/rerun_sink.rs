@@ -189,13 +189,17 @@ impl RerunSink {
         rec.set_time_sequence("step", p.step as i64);
         rec.set_duration_secs("sim_time", p.time);
         let n = f.len();
+        let network = f.contact_geometry();
         let positions: Vec<[f32; 3]> = (0..n).map(|i| f.position(i).map(|x| (x * MM) as f32)).collect();
         let radii: Vec<f32> = p.radii.iter().map(|&r| (r * MM) as f32).collect();
         let colors: Vec<rerun::Color> = match self.options.color_by {
             ColorBy::Generation => p.generation.iter().map(|&g| generation_color(g)).collect(),
             by => {
-                let field: Vec<f64> =
-                    if by == ColorBy::Speed { (0..n).map(|i| f.speed(i)).collect() } else { f.grain_pressure() };
+                let field: Vec<f64> = if by == ColorBy::Speed {
+                    (0..n).map(|i| f.speed(i)).collect()
+                } else {
+                    f.grain_pressure_of(&network)
+                };
                 let top = quantile(&field, 0.98);
                 let top = if top > 0.0 { top } else { 1.0 };
                 field
@@ -215,7 +219,7 @@ impl RerunSink {
                 .with_radii(crushed.iter().map(|&i| (1.05 * p.radii[i] * MM) as f32))
                 .with_colors(crushed.iter().map(|&i| generation_color(p.generation[i]))),
         )?;
-        self.log_network(f, &positions)?;
+        self.log_network(f, network, &positions)?;
         let [lx, ly, lz] = p.cell_lengths.map(|x| x * MM);
         let [x0, y0, z0] = p.cell_lo.map(|x| x * MM);
         rec.log(
@@ -244,8 +248,7 @@ impl RerunSink {
     }
 
     /// Contacts (the strongest `max_contacts`) and bonds as segments from grain to partner.
-    fn log_network(&self, f: &Frame, positions: &[[f32; 3]]) -> anyhow::Result<()> {
-        let mut all = f.contact_geometry();
+    fn log_network(&self, f: &Frame, mut all: Vec<ContactGeometry>, positions: &[[f32; 3]]) -> anyhow::Result<()> {
         let (mut bonds, mut contacts): (Vec<_>, Vec<_>) =
             all.drain(..).partition(|c| c.bond_state != BondState::Contact as u8);
         if contacts.len() > self.options.max_contacts {

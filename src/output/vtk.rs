@@ -57,8 +57,9 @@ fn join<T: std::fmt::Display>(v: impl Iterator<Item = T>) -> String {
 fn write_vtu(path: &Path, f: &Frame) -> anyhow::Result<()> {
     let n = f.len();
     // contacts as lines, except those that cross a periodic face (they would span the box)
+    let contacts = f.contact_geometry();
     let mut lines = Vec::new();
-    for c in f.contact_geometry() {
+    for c in &contacts {
         let (a, b) = (f.position(c.i), f.position(c.j));
         let crosses = (0..3).any(|k| (a[k] - b[k]).abs() > 0.5 * f.particles.cell_lengths[k]);
         if !crosses {
@@ -89,7 +90,7 @@ fn write_vtu(path: &Path, f: &Frame) -> anyhow::Result<()> {
     let _ = writeln!(
         x,
         "<DataArray type=\"Float64\" Name=\"grain_pressure\" format=\"ascii\">{}</DataArray>",
-        join(f.grain_pressure().iter())
+        join(f.grain_pressure_of(&contacts).iter())
     );
     let _ = writeln!(x, "</PointData>\n<CellData>");
     let forces = std::iter::repeat_n(0.0, n).chain(lines.iter().map(|l| l.2));
