@@ -53,9 +53,11 @@ pub fn run(pack: &Path, steps: u64, threads: usize, json_out: bool) -> anyhow::R
         let mut sim = Simulation::new(&pack, b.density, law, b.time_step, b.skin);
         let p0 = sim.pressure();
         let t = Instant::now();
-        for _ in 0..steps {
+        // the last step keeps its pair forces for the final pressure (like LIGGGHTS' thermo)
+        for _ in 1..steps {
             sim.step();
         }
+        sim.step_recorded();
         (sim, t.elapsed().as_secs_f64(), p0)
     });
     sim.check_finite().map_err(anyhow::Error::msg)?;
@@ -76,6 +78,10 @@ pub fn run(pack: &Path, steps: u64, threads: usize, json_out: bool) -> anyhow::R
         "neighbor_pairs": sim.neighbors.pairs(),
         "contacts": m.contacts,
         "bytes_per_particle": sim.bytes_per_particle(),
+        "schedule": {
+            "blocks": sim.schedule.blocks(),
+            "phases": sim.schedule.phases.iter().map(|p| p.len()).collect::<Vec<_>>(),
+        },
         "timers": sim.timers,
     });
     if json_out {

@@ -8,9 +8,10 @@
 //! deformation, neighbour check, forces, half kick. The engine knows nothing of files or
 //! viewers: it reports to an [`Observer`].
 //!
-//! Determinism: pair forces are computed in parallel into per-pair slots, then each particle
-//! gathers its pairs in a fixed order; every reduction is sequential. Results are
-//! bit-identical for any thread count.
+//! Determinism: the pair loop runs over fixed particle blocks, phase by phase, the blocks of
+//! a phase in parallel with disjoint write sets ([`schedule`]); the blocks do not depend on
+//! the thread count, so every particle's force is summed in one fixed order and results are
+//! bit-identical for any thread count. Every other reduction is sequential.
 //!
 //! Scale: particles are stored as `owned` followed by (future) ghost copies; neighbour lists
 //! are built over owned+ghost, and forces are gathered for owned particles only, which is what
@@ -22,7 +23,9 @@ pub mod measures;
 pub mod neighbor;
 pub mod observer;
 pub mod pack;
+pub mod pair_loop;
 pub mod particles;
+pub mod schedule;
 pub mod servo;
 pub mod simulation;
 pub mod walls;

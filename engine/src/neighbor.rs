@@ -1,6 +1,12 @@
 //! Cell grid + Verlet half neighbour list with a skin, rebuilt on a displacement criterion,
-//! over the periodic cell. Pairs are stored once (`i < j` by index), in CSR order, with their
-//! tangential history, which survives rebuilds (merge-join of the sorted old and new lists).
+//! over the periodic cell. Pairs are stored once, in CSR order, with their tangential history,
+//! which survives rebuilds (merge-join of the sorted old and new lists).
+//!
+//! A pair is stored under the particle that precedes the other *cyclically* in index order
+//! ([`owns`]): the particle store is in spatial order, so a pair across the periodic boundary
+//! between the first and last slab belongs to the last slab, and every pair's owner lies at or
+//! just before its partner, cyclically — which lets the [`BlockSchedule`](crate::schedule)
+//! run its blocks in a few balanced phases.
 
 use crate::cell::PeriodicCell;
 use glam::DVec3;
@@ -19,6 +25,14 @@ impl PeriodicImage {
     }
 }
 
+/// Whether the pair `{i, j}` of `n` particles is stored under `i`: `j` follows `i` cyclically
+/// by at most half the particles, `0 < (j − i) mod n ≤ n/2`, ties (`= n/2`) to the lower index.
+#[inline]
+pub fn owns(n: usize, i: usize, j: usize) -> bool {
+    let ahead = (j + n - i) % n;
+    ahead != 0 && (2 * ahead < n || (2 * ahead == n && i < j))
+}
+
 #[derive(Clone, Debug, Default)]
 pub struct NeighborList {
     /// extra distance beyond contact kept in the list, m
@@ -27,16 +41,13 @@ pub struct NeighborList {
     pub first: Vec<u32>,
     /// owner `i` of each pair (for pair-parallel loops)
     pub owner: Vec<u32>,
-    /// partner `j > i` of each pair
+    /// partner `j` of each pair ([`owns`]`(n, i, j)`), increasing within an owner's range
     pub partner: Vec<u32>,
     /// shear history ξ of each pair, m
     pub history: Vec<DVec3>,
     /// periodic image of each pair at the build: `x_i − x_j − image ⊙ L` is the separation
     /// (valid until the next build, as positions are only wrapped at builds)
     pub image: Vec<PeriodicImage>,
-    /// pairs in which each particle is the partner: `reverse[reverse_first[j]..reverse_first[j+1]]`
-    pub reverse_first: Vec<u32>,
-    pub reverse: Vec<u32>,
     /// positions at the last build
     reference: Vec<DVec3>,
     /// cell lengths at the last build (a deforming cell also moves particles relative to it)
@@ -121,7 +132,7 @@ impl NeighborList {
                 let mut js = Vec::new();
                 for c in neigh_cells {
                     for &j in &sorted[start[c] as usize..start[c + 1] as usize] {
-                        if (j as usize) <= i {
+                        if !owns(n, i, j as usize) {
                             continue;
                         }
                         let cut = radii[i] + radii[j as usize] + skin;
@@ -182,20 +193,6 @@ impl NeighborList {
                 }
             });
         }
-        // reverse index: pairs in which each particle is the partner, in pair order
-        let mut reverse_first = vec![0u32; n + 1];
-        for &j in &partner {
-            reverse_first[j as usize + 1] += 1;
-        }
-        for i in 0..n {
-            reverse_first[i + 1] += reverse_first[i];
-        }
-        let mut fill = reverse_first.clone();
-        let mut reverse = vec![0u32; total];
-        for (k, &j) in partner.iter().enumerate() {
-            reverse[fill[j as usize] as usize] = k as u32;
-            fill[j as usize] += 1;
-        }
         *self = NeighborList {
             skin,
             first,
@@ -203,8 +200,6 @@ impl NeighborList {
             partner,
             history,
             image,
-            reverse_first,
-            reverse,
             reference: positions.to_vec(),
             reference_lengths: cell.lengths,
             builds: self.builds + 1,
@@ -217,7 +212,6 @@ impl NeighborList {
         (self.first.capacity() + self.owner.capacity() + self.partner.capacity()) * size_of::<u32>()
             + self.history.capacity() * size_of::<DVec3>()
             + self.image.capacity() * size_of::<PeriodicImage>()
-            + (self.reverse_first.capacity() + self.reverse.capacity()) * size_of::<u32>()
             + self.reference.capacity() * size_of::<DVec3>()
     }
 }
@@ -248,12 +242,28 @@ mod tests {
                 let cut = rad[i] + rad[j] + 1e-5;
                 if cell.minimum_image(pos[i] - pos[j]).length_squared() < cut * cut {
                     brute += 1;
-                    let range = nl.first[i] as usize..nl.first[i + 1] as usize;
-                    assert!(nl.partner[range].contains(&(j as u32)), "missing pair {i} {j}");
+                    let (o, p) = if owns(n, i, j) { (i, j) } else { (j, i) };
+                    let range = nl.first[o] as usize..nl.first[o + 1] as usize;
+                    assert!(nl.partner[range].contains(&(p as u32)), "missing pair {i} {j}");
                 }
             }
         }
         assert_eq!(nl.pairs(), brute);
-        assert_eq!(nl.reverse.len(), brute);
+    }
+
+    /// Every unordered pair has exactly one owner, for odd and even counts.
+    #[test]
+    fn each_pair_has_exactly_one_owner() {
+        for n in [1usize, 2, 3, 4, 7, 10] {
+            for i in 0..n {
+                assert!(!owns(n, i, i));
+                for j in 0..n {
+                    if i != j {
+                        assert!(owns(n, i, j) ^ owns(n, j, i), "n={n} {i} {j}");
+                    }
+                }
+            }
+        }
+        assert!(owns(100, 99, 0) && !owns(100, 0, 99) && owns(100, 0, 1));
     }
 }

@@ -2,11 +2,13 @@
 
 use crate::cell::PeriodicCell;
 use crate::contact::hertz::energy as hertz_energy;
-use crate::contact::{HertzMindlin, PairConstants, PairInput, PairOutput};
+use crate::contact::{HertzMindlin, PairOutput};
 use crate::measures::{mat_to_array, StateMeasures};
 use crate::neighbor::NeighborList;
 use crate::pack::Pack;
+use crate::pair_loop::{PairLoop, SharedForces};
 use crate::particles::Particles;
+use crate::schedule::BlockSchedule;
 use glam::{DMat3, DVec3};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -46,8 +48,13 @@ pub struct Simulation {
     pub strain_rate: DVec3,
     pub options: Options,
     pub timers: StepTimers,
-    /// per-pair force call output (force on i, n × F_t, lever arms)
-    pair_out: Vec<PairOutput>,
+    /// conflict-free parallel schedule of the pair loop, rebuilt with the neighbour list
+    pub schedule: BlockSchedule,
+    /// every pair's output (force on i, n × F_t, lever arms, normal force) of the last
+    /// recorded force call, for the measures
+    records: Vec<PairOutput>,
+    /// the step whose force call filled `records` (None: stale)
+    records_step: Option<u64>,
     /// per-pair damping prefactors `(γ_n, γ_t)/√a`, refreshed at every neighbour build (the
     /// radius sum and R* are recomputed from the cached radii: less to stream per step)
     pair_damping: Vec<[f64; 2]>,
@@ -96,7 +103,9 @@ impl Simulation {
             strain_rate: DVec3::ZERO,
             options: Options::default(),
             timers: StepTimers::default(),
-            pair_out: Vec::new(),
+            schedule: BlockSchedule::default(),
+            records: Vec::new(),
+            records_step: None,
             pair_damping: Vec::new(),
             walls: Vec::new(),
             wall_history: Vec::new(),
@@ -105,7 +114,7 @@ impl Simulation {
             *p = s.cell.wrap(*p);
         }
         s.rebuild_neighbors();
-        s.compute_forces(false);
+        s.compute_forces(false, true);
         s
     }
 
@@ -118,7 +127,7 @@ impl Simulation {
     fn rebuild_neighbors(&mut self) {
         let t = Instant::now();
         self.neighbors.build(&self.cell, &self.particles.position, &self.particles.radius);
-        self.pair_out.resize(self.neighbors.pairs(), PairOutput::default());
+        self.schedule = BlockSchedule::new(self.particles.len(), &self.neighbors.first, &self.neighbors.partner);
         let (p, nl, law) = (&self.particles, &self.neighbors, &self.law);
         self.pair_damping = nl
             .owner
@@ -137,6 +146,17 @@ impl Simulation {
     /// One velocity-Verlet step: half kick, drift, cell deformation, neighbour check, forces,
     /// half kick (the order of LIGGGHTS' `fix nve/sphere`).
     pub fn step(&mut self) {
+        self.advance(false);
+    }
+
+    /// [`step`](Self::step), keeping every pair's force for [`measures`](Self::measures),
+    /// [`contact_stress`](Self::contact_stress) and [`contact_network`](Self::contact_network)
+    /// (which read the last recorded step). Call it on the steps you measure.
+    pub fn step_recorded(&mut self) {
+        self.advance(true);
+    }
+
+    fn advance(&mut self, record: bool) {
         let t = Instant::now();
         self.half_kick_and_drift();
         self.deform_cell();
@@ -153,7 +173,7 @@ impl Simulation {
             self.timers.neighbor_seconds += secs(t.elapsed());
         }
 
-        self.compute_forces(true);
+        self.compute_forces(true, record);
 
         let t = Instant::now();
         if self.options.local_damping > 0.0 {
@@ -164,6 +184,10 @@ impl Simulation {
         self.time += self.dt;
         self.step_count += 1;
         self.timers.steps += 1;
+        if record {
+            // the force call belongs to the step it completes
+            self.records_step = Some(self.step_count);
+        }
     }
 
     fn half_kick(&mut self) {
@@ -209,110 +233,20 @@ impl Simulation {
         p.torque.par_iter_mut().zip(&p.angular_velocity).for_each(|(t, w)| damp(t, w));
     }
 
-    /// Pair forces. Every particle's force is summed in one fixed order — its pairs by
-    /// increasing pair index (those where it is the partner come first, as their owners have
-    /// lower indices, then its own) — so results do not depend on the thread count. With one
-    /// thread the pairs accumulate directly; with several they are computed in parallel into
-    /// per-pair slots and each particle gathers its slots in that same order.
-    pub fn compute_forces(&mut self, update_history: bool) {
+    /// Forces and torques of the current state: the pair loop over the blocks of the
+    /// [`BlockSchedule`] (phase after phase, the blocks of a phase in parallel), then walls
+    /// and gravity. `record` keeps every pair's output for the measures.
+    pub fn compute_forces(&mut self, update_history: bool, record: bool) {
         let t = Instant::now();
-        let mut force = std::mem::take(&mut self.particles.force);
-        let mut torque = std::mem::take(&mut self.particles.torque);
-        let p = &self.particles;
-        let law = self.law;
-        let dt = self.dt;
-        let rate = self.strain_rate;
-        let lengths = self.cell.lengths;
-        let pair = |i: usize,
-                    j: usize,
-                    image: &crate::neighbor::PeriodicImage,
-                    damping: &[f64; 2],
-                    out: &mut PairOutput,
-                    xi: &mut DVec3|
-         -> bool {
-            let d = p.position[i] - p.position[j] - image.shift(lengths);
-            let (r_i, r_j) = (p.radius[i], p.radius[j]);
-            let radius_sum = r_i + r_j;
-            if d.length_squared() >= radius_sum * radius_sum {
-                // apart: no force, history reset (written only when it changes)
-                if out.c_i != 0.0 {
-                    *out = PairOutput::default();
-                }
-                if *xi != DVec3::ZERO {
-                    *xi = DVec3::ZERO;
-                }
-                return false;
-            }
-            let input = PairInput {
-                d,
-                // relative velocity including the affine field across periodic images
-                v_rel: p.velocity[i] - p.velocity[j] + rate * d,
-                omega_i: p.angular_velocity[i],
-                omega_j: p.angular_velocity[j],
-                r_i,
-                r_j,
-                m_i: p.mass[i],
-                m_j: p.mass[j],
-            };
-            let k = PairConstants {
-                radius_sum,
-                r_eff: r_i * r_j / radius_sum,
-                damping_n: damping[0],
-                damping_t: damping[1],
-            };
-            *out = law.contact(&input, &k, xi, dt, update_history);
-            true
-        };
-        let nl = &mut self.neighbors;
-        let owned = p.owned;
-        if rayon::current_num_threads() == 1 {
-            force.iter_mut().for_each(|f| *f = DVec3::ZERO);
-            torque.iter_mut().for_each(|t| *t = DVec3::ZERO);
-            for k in 0..nl.partner.len() {
-                let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
-                let out = &mut self.pair_out[k];
-                if pair(i, j, &nl.image[k], &self.pair_damping[k], out, &mut nl.history[k]) {
-                    force[i] += out.force_on_i;
-                    torque[i] -= out.c_i * out.n_cross_ft;
-                    force[j] -= out.force_on_i;
-                    torque[j] -= out.c_j * out.n_cross_ft;
-                }
-            }
-        } else {
-            self.pair_out
-                .par_iter_mut()
-                .zip(nl.history.par_iter_mut())
-                .zip(nl.owner.par_iter().zip(nl.partner.par_iter()).zip(nl.image.par_iter()))
-                .zip(self.pair_damping.par_iter())
-                .for_each(|(((out, xi), ((&i, &j), image)), damping)| {
-                    pair(i as usize, j as usize, image, damping, out, xi);
-                });
-            let nl = &self.neighbors;
-            let pair_out = &self.pair_out;
-            force[..owned].par_iter_mut().zip(torque[..owned].par_iter_mut()).enumerate().for_each(|(i, (f, tq))| {
-                let mut fs = DVec3::ZERO;
-                let mut ts = DVec3::ZERO;
-                // apart pairs hold zeros, which change no sum (up to the sign of a zero total)
-                for &k in &nl.reverse[nl.reverse_first[i] as usize..nl.reverse_first[i + 1] as usize] {
-                    let o = &pair_out[k as usize];
-                    fs -= o.force_on_i;
-                    ts -= o.c_j * o.n_cross_ft;
-                }
-                for o in &pair_out[nl.first[i] as usize..nl.first[i + 1] as usize] {
-                    fs += o.force_on_i;
-                    ts -= o.c_i * o.n_cross_ft;
-                }
-                *f = fs;
-                *tq = ts;
-            });
+        match (record, self.options.rolling_friction > 0.0) {
+            (false, false) => self.pair_forces::<false, false>(update_history),
+            (false, true) => self.pair_forces::<false, true>(update_history),
+            (true, false) => self.pair_forces::<true, false>(update_history),
+            (true, true) => self.pair_forces::<true, true>(update_history),
         }
-        self.particles.force = force;
-        self.particles.torque = torque;
+        self.records_step = if record { Some(self.step_count) } else { None };
         if !self.walls.is_empty() {
             self.add_wall_forces(update_history);
-        }
-        if self.options.rolling_friction > 0.0 {
-            self.add_rolling_resistance();
         }
         if self.options.gravity != DVec3::ZERO {
             let g = self.options.gravity;
@@ -322,44 +256,66 @@ impl Simulation {
         self.timers.force_seconds += secs(t.elapsed());
     }
 
-    /// Rolling resistance on touching pairs: per-pair torques, then a fixed-order gather.
-    fn add_rolling_resistance(&mut self) {
-        let mu_r = self.options.rolling_friction;
-        let p = &self.particles;
-        let nl = &self.neighbors;
-        let cell = self.cell;
-        let torques: Vec<DVec3> = (0..nl.pairs())
-            .into_par_iter()
-            .map(|k| {
-                let o = &self.pair_out[k];
-                if o.c_i <= 0.0 {
-                    return DVec3::ZERO;
+    fn pair_forces<const RECORD: bool, const ROLLING: bool>(&mut self, update_history: bool) {
+        let p = &mut self.particles;
+        p.force.par_iter_mut().for_each(|f| *f = DVec3::ZERO);
+        p.torque.par_iter_mut().for_each(|t| *t = DVec3::ZERO);
+        let nl = &mut self.neighbors;
+        if RECORD {
+            self.records.resize(nl.pairs(), PairOutput::default());
+        }
+        let schedule = &self.schedule;
+        // each block's slices of the pair arrays, handed out phase by phase
+        let mut slices: Vec<Option<(&mut [DVec3], &mut [PairOutput])>> = Vec::with_capacity(schedule.blocks());
+        let (mut history, mut records) = (nl.history.as_mut_slice(), self.records.as_mut_slice());
+        for b in 0..schedule.blocks() as u32 {
+            let range = schedule.particles(b);
+            let len = (nl.first[range.end] - nl.first[range.start]) as usize;
+            let (h, rest) = history.split_at_mut(len);
+            history = rest;
+            let r = if RECORD {
+                let (r, rest) = records.split_at_mut(len);
+                records = rest;
+                r
+            } else {
+                &mut []
+            };
+            slices.push(Some((h, r)));
+        }
+        let forces = SharedForces::new(&mut p.force, &mut p.torque);
+        let pair_loop = PairLoop {
+            position: &p.position,
+            velocity: &p.velocity,
+            angular_velocity: &p.angular_velocity,
+            radius: &p.radius,
+            first: &nl.first,
+            partner: &nl.partner,
+            image: &nl.image,
+            damping: &self.pair_damping,
+            law: self.law,
+            dt: self.dt,
+            strain_rate: self.strain_rate,
+            lengths: self.cell.lengths,
+            update_history,
+            rolling_friction: self.options.rolling_friction,
+        };
+        for phase in &schedule.phases {
+            let blocks: Vec<_> =
+                phase.iter().map(|&b| (b, slices[b as usize].take().expect("one phase per block"))).collect();
+            blocks.into_par_iter().for_each(|(b, (history, records))| {
+                // SAFETY: the blocks of a phase write disjoint sets of particles (schedule.rs)
+                unsafe {
+                    pair_loop.run_block::<RECORD, ROLLING>(schedule.particles(b), history, records, &forces);
                 }
-                let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
-                let n = cell.minimum_image(p.position[i] - p.position[j]).normalize();
-                let fn_ = o.force_on_i.dot(n);
-                let (ri, rj) = (p.radius[i], p.radius[j]);
-                let r_eff = ri * rj / (ri + rj);
-                crate::contact::rolling::torque(mu_r, r_eff, fn_, p.angular_velocity[i] - p.angular_velocity[j])
-            })
-            .collect();
-        let owned = self.particles.owned;
-        let nl = &self.neighbors;
-        self.particles.torque[..owned].par_iter_mut().enumerate().for_each(|(i, t)| {
-            for k in nl.first[i] as usize..nl.first[i + 1] as usize {
-                *t += torques[k];
-            }
-            for &k in &nl.reverse[nl.reverse_first[i] as usize..nl.reverse_first[i + 1] as usize] {
-                *t -= torques[k as usize];
-            }
-        });
+            });
+        }
     }
 
     /// Set the container walls (resets their shear histories).
     pub fn set_walls(&mut self, walls: Vec<crate::walls::Wall>) {
         self.wall_history = vec![vec![DVec3::ZERO; self.particles.len()]; walls.len()];
         self.walls = walls;
-        self.compute_forces(false);
+        self.compute_forces(false, true);
     }
 
     fn add_wall_forces(&mut self, update_history: bool) {
@@ -390,13 +346,25 @@ impl Simulation {
         }
     }
 
+    /// The pair records of the last force call, which must have been recorded (a set-up
+    /// call, or [`step_recorded`](Self::step_recorded) as the last step).
+    fn records(&self) -> &[PairOutput] {
+        assert_eq!(
+            self.records_step,
+            Some(self.step_count),
+            "measures read the pair forces of the last step: make it a step_recorded()"
+        );
+        &self.records
+    }
+
     /// Love–Weber contact stress tensor (compression positive), from the last force call.
     pub fn contact_stress(&self) -> DMat3 {
+        let records = self.records();
         let p = &self.particles;
         let nl = &self.neighbors;
         let mut s = DMat3::ZERO;
         for k in 0..nl.pairs() {
-            let o = &self.pair_out[k];
+            let o = &records[k];
             if o.c_i == 0.0 && o.force_on_i == DVec3::ZERO {
                 continue;
             }
@@ -416,11 +384,12 @@ impl Simulation {
 
     /// Contacts (pairs touching at the last force call) and per-particle contact counts.
     fn contact_counts(&self) -> (usize, Vec<u32>) {
+        let records = self.records();
         let nl = &self.neighbors;
         let mut counts = vec![0u32; self.particles.len()];
         let mut c = 0;
         for k in 0..nl.pairs() {
-            if self.pair_out[k].c_i > 0.0 {
+            if records[k].c_i > 0.0 {
                 c += 1;
                 counts[nl.owner[k] as usize] += 1;
                 counts[nl.partner[k] as usize] += 1;
@@ -446,10 +415,11 @@ impl Simulation {
             ke_r += 0.5 / p.inv_inertia[i] * p.angular_velocity[i].length_squared();
         }
         let nl = &self.neighbors;
+        let records = self.records();
         let mut elastic = 0.0;
         let mut contact_force_sum = 0.0;
         for k in 0..nl.pairs() {
-            let o = &self.pair_out[k];
+            let o = &records[k];
             if o.c_i <= 0.0 {
                 continue;
             }
@@ -485,12 +455,13 @@ impl Simulation {
     /// Touching pairs as particle ids `[i0, j0, i1, j1, …]` and their normal forces, N,
     /// compression positive (a damped contact that is separating fast can pull: negative).
     pub fn contact_network(&self) -> (Vec<u64>, Vec<f64>) {
+        let records = self.records();
         let p = &self.particles;
         let nl = &self.neighbors;
         let mut pairs = Vec::new();
         let mut forces = Vec::new();
         for k in 0..nl.pairs() {
-            let o = &self.pair_out[k];
+            let o = &records[k];
             if o.c_i <= 0.0 {
                 continue;
             }
@@ -504,7 +475,7 @@ impl Simulation {
 
     /// Bytes per particle held by the particle store and the neighbour/contact lists.
     pub fn bytes_per_particle(&self) -> f64 {
-        let pairs = self.pair_out.capacity() * std::mem::size_of::<PairOutput>()
+        let pairs = self.records.capacity() * std::mem::size_of::<PairOutput>()
             + self.pair_damping.capacity() * std::mem::size_of::<[f64; 2]>();
         (self.particles.bytes() + self.neighbors.bytes() + pairs) as f64 / self.particles.len() as f64
     }

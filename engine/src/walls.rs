@@ -123,8 +123,6 @@ pub fn wall_force(
         omega_j: DVec3::ZERO,
         r_i: radius,
         r_j: 0.0,
-        m_i: mass,
-        m_j: 0.0,
     };
     let o = law.contact(&input, &k, xi, dt, update_history);
     (o.force_on_i, -o.c_i * o.n_cross_ft)

@@ -40,10 +40,10 @@ fn collision_restitution_is_as_configured() {
         let mut sim = pair(e, 0.5);
         let before = relative_normal_speed(&sim);
         while sim.measures().contacts == 0 {
-            sim.step();
+            sim.step_recorded();
         }
         while sim.measures().contacts > 0 {
-            sim.step();
+            sim.step_recorded();
         }
         let after = relative_normal_speed(&sim);
         let measured = -after / before;
@@ -70,7 +70,7 @@ fn energy_is_conserved_without_damping_over_1e5_steps() {
             (p.position[1] - p.position[0]).length() < p.radius[0] + p.radius[1]
         };
         for n in 0..steps {
-            sim.step();
+            sim.step_recorded();
             let now = touching(&sim);
             touched |= now;
             // energy right after separation, then every 1000 steps
@@ -101,27 +101,38 @@ fn energy_is_conserved_without_damping_over_1e5_steps() {
 
 #[test]
 fn results_are_bit_identical_for_one_and_two_threads() {
-    let pack = Pack::random_loose(800, 1e-4, 1.5e-4, 0.4, 3).unwrap();
+    // enough grains for a parallel schedule (several blocks per phase), compressed fast so
+    // that contacts form and the lists are rebuilt; rolling resistance and recorded steps on
+    let pack = Pack::random_loose(6000, 1e-4, 1.5e-4, 0.4, 3).unwrap();
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
             let law = HertzMindlin::new(E, NU, 0.5, 0.5);
             let mut sim = Simulation::new(&pack, RHO, law, 1.5e-8, 2.5e-5);
             sim.options.local_damping = 0.3;
+            sim.options.rolling_friction = 0.05;
             sim.strain_rate = DVec3::splat(-200.0);
-            for _ in 0..3000 {
-                sim.step();
+            let mut sampled = Vec::new();
+            for k in 1..=3000 {
+                if k % 250 == 0 {
+                    sim.step_recorded();
+                    sampled.push(sim.pressure().to_bits());
+                } else {
+                    sim.step();
+                }
             }
-            (sim.particles.position.clone(), sim.particles.velocity.clone(), sim.pressure(), sim.neighbors.builds)
+            let phases = sim.schedule.phases.iter().map(|p| p.len()).collect::<Vec<_>>();
+            (sim.particles.position.clone(), sim.particles.velocity.clone(), sampled, sim.neighbors.builds, phases)
         })
     };
     let a = run(1);
     let b = run(2);
+    assert!(a.4.len() >= 2 && a.4.iter().all(|&blocks| blocks >= 2), "not a parallel schedule: {:?}", a.4);
     assert!(a.3 > 1, "the test should cross neighbour rebuilds");
-    assert!(a.2 > 0.0, "the test should form contacts");
+    assert!(f64::from_bits(*a.2.last().unwrap()) > 0.0, "the test should form contacts");
     assert_eq!(a.0, b.0);
     assert_eq!(a.1, b.1);
-    assert_eq!(a.2.to_bits(), b.2.to_bits());
+    assert_eq!(a.2, b.2);
 }
 
 /// One sphere of radius `r` at `position` in a 4 mm periodic cell, dt = 0.1 T_R.
@@ -155,7 +166,7 @@ fn sphere_resting_in_a_parry3d_box_stays_at_rest() {
     // the floor carries the weight exactly at the start
     assert!((sim.particles.force[0].z).abs() < 1e-7 * mass * g, "{}", sim.particles.force[0].z);
     for _ in 0..20_000 {
-        sim.step();
+        sim.step_recorded();
     }
     let moved = (sim.particles.position[0] - start).length();
     assert!(moved < 1e-6 * delta, "moved {moved} m (δ = {delta} m)");
@@ -190,7 +201,7 @@ fn sphere_resting_on_a_triangle_mesh_floor_stays_at_rest_at_the_hertz_overlap() 
     sim.set_walls(vec![floor]);
     assert!(sim.particles.force[0].length() < 1e-7 * mass * g, "{:?}", sim.particles.force[0]);
     for _ in 0..20_000 {
-        sim.step();
+        sim.step_recorded();
     }
     let moved = (sim.particles.position[0] - start).length();
     assert!(moved < 1e-6 * delta, "moved {moved} m (δ = {delta} m)");

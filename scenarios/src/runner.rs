@@ -89,9 +89,16 @@ pub fn run(scene: &Scene, overrides: Overrides, observer: &mut dyn Observer) -> 
             StressServo { target: DVec3::splat(target), gain: l.servo_gain, max_strain_rate: l.max_strain_rate };
         let start = sim.step_count;
         loop {
-            for _ in 0..l.check_interval {
-                sim.step();
-                if sim.step_count % scene.output.frame_interval == 0 {
+            for k in 0..l.check_interval {
+                // the steps that are measured keep their pair forces (frames, and the last
+                // step of the interval, which the servo and the equilibrium check read)
+                let frame = (sim.step_count + 1) % scene.output.frame_interval == 0;
+                if frame || k + 1 == l.check_interval {
+                    sim.step_recorded();
+                } else {
+                    sim.step();
+                }
+                if frame {
                     let m = sim.measures();
                     observer.frame(&sim, &m);
                 }

@@ -290,9 +290,10 @@ mod tests {
             b.time_step,
             b.skin,
         );
-        for _ in 0..300 {
+        for _ in 0..299 {
             sim.step();
         }
+        sim.step_recorded();
         let m = sim.measures();
         let f = Frame::capture(&sim, &m);
         let volume_weighted: f64 = f

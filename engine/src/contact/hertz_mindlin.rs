@@ -35,8 +35,8 @@ impl HertzMindlin {
     }
 }
 
-/// What the law needs of a pair `i, j` (the masses only for [`HertzMindlin::pair`], which
-/// derives the pair constants itself; the engine precomputes them per neighbour build).
+/// What the law needs of a pair `i, j` each step (the masses enter through the damping
+/// prefactors of [`PairConstants`], which the engine precomputes per neighbour build).
 #[derive(Clone, Copy, Debug)]
 pub struct PairInput {
     /// minimum-image `x_i − x_j`
@@ -47,18 +47,18 @@ pub struct PairInput {
     pub omega_j: DVec3,
     pub r_i: f64,
     pub r_j: f64,
-    pub m_i: f64,
-    pub m_j: f64,
 }
 
 /// The pair's contribution: force on i (j gets the opposite) and `n × F_t` with the lever arms
-/// (torque on i is `−c_i n × F_t`, on j `−c_j n × F_t`).
+/// (torque on i is `−c_i n × F_t`, on j `−c_j n × F_t`), and the normal force `F_n` (N,
+/// compression positive, damping included). All zero for a pair apart.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PairOutput {
     pub force_on_i: DVec3,
     pub n_cross_ft: DVec3,
     pub c_i: f64,
     pub c_j: f64,
+    pub normal_force: f64,
 }
 
 /// Per-pair constants of the law, computed once per neighbour build: `R_i + R_j`, `R*`, and
@@ -83,11 +83,19 @@ impl HertzMindlin {
         }
     }
 
-    /// Contact force of a pair, updating its shear history `xi` (when `update_history`, i.e.
-    /// every step but the setup force call). Returns `None` (and zeroes `xi`) when apart.
+    /// Contact force of a pair of masses `m_i`, `m_j` (kg), updating its shear history `xi`
+    /// (when `update_history`, i.e. every step but the setup force call). Returns `None` (and
+    /// zeroes `xi`) when apart.
     #[inline(always)]
-    pub fn pair(&self, p: &PairInput, xi: &mut DVec3, dt: f64, update_history: bool) -> Option<PairOutput> {
-        let k = self.constants(p.r_i, p.r_j, p.m_i, p.m_j);
+    pub fn pair(
+        &self,
+        p: &PairInput,
+        (m_i, m_j): (f64, f64),
+        xi: &mut DVec3,
+        dt: f64,
+        update_history: bool,
+    ) -> Option<PairOutput> {
+        let k = self.constants(p.r_i, p.r_j, m_i, m_j);
         if p.d.length_squared() >= k.radius_sum * k.radius_sum {
             *xi = DVec3::ZERO;
             return None;
@@ -135,7 +143,7 @@ impl HertzMindlin {
         } else {
             ft -= gamma_t * vtr;
         }
-        PairOutput { force_on_i: fn_ * n + ft, n_cross_ft: n.cross(ft), c_i, c_j }
+        PairOutput { force_on_i: fn_ * n + ft, n_cross_ft: n.cross(ft), c_i, c_j, normal_force: fn_ }
     }
 }
 
@@ -165,11 +173,9 @@ mod tests {
             omega_j: DVec3::ZERO,
             r_i: 1e-4,
             r_j: 1e-4,
-            m_i: 1.0,
-            m_j: 1.0,
         };
         let mut xi = DVec3::ZERO;
-        let out = m.pair(&p, &mut xi, 1e-8, false).unwrap();
+        let out = m.pair(&p, (1.0, 1.0), &mut xi, 1e-8, false).unwrap();
         let f = hertz::force(m.e_eff, 0.5e-4, 1e-5);
         assert!((out.force_on_i.x - f).abs() < 1e-12 * f);
         assert_eq!(out.n_cross_ft, DVec3::ZERO);
@@ -186,12 +192,10 @@ mod tests {
             omega_j: DVec3::ZERO,
             r_i: 1e-4,
             r_j: 1e-4,
-            m_i: 1e-8,
-            m_j: 1e-8,
         };
         let mut xi = DVec3::ZERO;
         let dt = 1e-9;
-        let out = m.pair(&p, &mut xi, dt, true).unwrap();
+        let out = m.pair(&p, (1e-8, 1e-8), &mut xi, dt, true).unwrap();
         let a = (0.5e-4f64 * 1e-6).sqrt();
         let kt = 8.0 * m.g_eff * a;
         assert!((xi.y - 1e-12).abs() < 1e-24);
