@@ -12,16 +12,43 @@ use crate::cell::PeriodicCell;
 use glam::DVec3;
 use rayon::prelude::*;
 
-/// Which periodic image of j a pair uses, in cell lengths per axis (−1, 0 or 1), packed in
-/// four bytes (the force loop streams one per pair).
+/// Which periodic image of j a pair uses: `(s_x, s_y, s_z)` cell lengths per axis, each −1, 0
+/// or 1, packed in one byte as `(s_x+1) + 3(s_y+1) + 9(s_z+1)` (the force loop streams one
+/// per pair and looks its shift up in [`PeriodicShifts`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct PeriodicImage(pub [i8; 4]);
+pub struct PeriodicImage(pub u8);
 
 impl PeriodicImage {
+    pub fn new(s: [i8; 3]) -> Self {
+        debug_assert!(s.iter().all(|c| (-1..=1).contains(c)));
+        PeriodicImage(((s[0] + 1) + 3 * (s[1] + 1) + 9 * (s[2] + 1)) as u8)
+    }
+
+    /// The shift in cell lengths per axis.
+    pub fn cells(&self) -> [i8; 3] {
+        let c = self.0 as i8;
+        [c % 3 - 1, (c / 3) % 3 - 1, c / 9 - 1]
+    }
+
     /// The shift `image ⊙ L` to subtract from `x_i − x_j`.
     #[inline(always)]
     pub fn shift(&self, lengths: DVec3) -> DVec3 {
-        DVec3::new(self.0[0] as f64 * lengths.x, self.0[1] as f64 * lengths.y, self.0[2] as f64 * lengths.z)
+        let [x, y, z] = self.cells();
+        DVec3::new(x as f64 * lengths.x, y as f64 * lengths.y, z as f64 * lengths.z)
+    }
+}
+
+/// The 27 image shifts of the current cell lengths, indexed by [`PeriodicImage`].
+pub struct PeriodicShifts([DVec3; 27]);
+
+impl PeriodicShifts {
+    pub fn new(lengths: DVec3) -> Self {
+        PeriodicShifts(std::array::from_fn(|c| PeriodicImage(c as u8).shift(lengths)))
+    }
+
+    #[inline(always)]
+    pub fn of(&self, image: PeriodicImage) -> DVec3 {
+        self.0[image.0 as usize]
     }
 }
 
@@ -162,7 +189,7 @@ impl NeighborList {
             .zip(partner.par_iter())
             .map(|(&i, &j)| {
                 let s = ((positions[i as usize] - positions[j as usize]) / cell.lengths).round();
-                PeriodicImage([s.x as i8, s.y as i8, s.z as i8, 0])
+                PeriodicImage::new([s.x as i8, s.y as i8, s.z as i8])
             })
             .collect();
         let mut history = vec![DVec3::ZERO; total];
@@ -249,6 +276,22 @@ mod tests {
             }
         }
         assert_eq!(nl.pairs(), brute);
+    }
+
+    /// Every image code round-trips, and its shift is the image times the lengths.
+    #[test]
+    fn periodic_image_codes_round_trip() {
+        let lengths = DVec3::new(1.0, 2.0, 3.0);
+        let shifts = PeriodicShifts::new(lengths);
+        for z in -1..=1i8 {
+            for y in -1..=1i8 {
+                for x in -1..=1i8 {
+                    let im = PeriodicImage::new([x, y, z]);
+                    assert_eq!(im.cells(), [x, y, z]);
+                    assert_eq!(shifts.of(im), DVec3::new(x as f64, 2.0 * y as f64, 3.0 * z as f64));
+                }
+            }
+        }
     }
 
     /// Every unordered pair has exactly one owner, for odd and even counts.

@@ -9,8 +9,8 @@
 //!   contact network; the bench and the runner ask for it only on the steps they measure);
 //! - `ROLLING` adds the rolling-resistance torque ([`crate::contact::rolling`]).
 
-use crate::contact::{rolling, HertzMindlin, PairConstants, PairInput, PairOutput};
-use crate::neighbor::PeriodicImage;
+use crate::contact::{rolling, ContactGeometry, HertzMindlin, PairConstants, PairInput, PairOutput};
+use crate::neighbor::{PeriodicImage, PeriodicShifts};
 use glam::DVec3;
 use std::ops::Range;
 
@@ -31,8 +31,8 @@ pub struct PairLoop<'a> {
     pub dt: f64,
     /// strain rate of the cell axes, 1/s (relative velocity across images includes it)
     pub strain_rate: DVec3,
-    /// cell lengths, m
-    pub lengths: DVec3,
+    /// the periodic image shifts of the current cell, m
+    pub shifts: PeriodicShifts,
     /// advance the shear histories (every step but set-up force calls)
     pub update_history: bool,
     /// rolling-resistance coefficient μ_r (read only when `ROLLING`)
@@ -71,10 +71,64 @@ impl SharedForces {
     }
 }
 
+/// Touching pairs gathered before their forces are evaluated (see [`PairLoop::run_block`]).
+const BATCH: usize = 64;
+
+/// A batch of touching pairs, structure of arrays: what the scan found, then the geometry
+/// that [`Batch::take_roots`] computes for all of them at once.
+struct Batch {
+    len: usize,
+    pair: [u32; BATCH],
+    owner: [u32; BATCH],
+    d: [DVec3; BATCH],
+    distance_squared: [f64; BATCH],
+    radius_sum: [f64; BATCH],
+    /// `R_i R_j`, then `R* = R_i R_j / (R_i + R_j)` after [`Batch::take_roots`]
+    r_eff: [f64; BATCH],
+    geometry: [ContactGeometry; BATCH],
+}
+
+impl Batch {
+    fn new() -> Self {
+        Batch {
+            len: 0,
+            pair: [0; BATCH],
+            owner: [0; BATCH],
+            d: [DVec3::ZERO; BATCH],
+            distance_squared: [0.0; BATCH],
+            radius_sum: [0.0; BATCH],
+            r_eff: [0.0; BATCH],
+            geometry: [ContactGeometry::default(); BATCH],
+        }
+    }
+
+    /// `R*`, the square roots and divisions of every pair of the batch, in one branch-free loop
+    /// that the compiler vectorises (IEEE square root and division are exact in every SIMD
+    /// lane, so this equals [`ContactGeometry::new`] pair by pair).
+    #[inline(always)]
+    fn take_roots(&mut self) {
+        let n = self.len;
+        for (((g, &rsq), &rs), re) in self.geometry[..n]
+            .iter_mut()
+            .zip(&self.distance_squared[..n])
+            .zip(&self.radius_sum[..n])
+            .zip(&mut self.r_eff[..n])
+        {
+            *re /= rs;
+            *g = ContactGeometry::new(rsq, rs, *re);
+        }
+    }
+}
+
 impl PairLoop<'_> {
     /// The pairs of particles `particles`, whose shear histories (and, when `RECORD`, output
     /// records) are `history`, `records`: the slices of the pair range
     /// `first[particles.start]..first[particles.end]`.
+    ///
+    /// The pairs are scanned in order (particle by particle, each particle's list in order);
+    /// the touching ones fill a [`Batch`], whose square roots are taken together, then their
+    /// forces are evaluated in the same order. Each particle sums its own pairs locally and
+    /// adds the sum once; partners receive their share at once.
     ///
     /// # Safety
     /// While this runs, no other thread accesses the forces or torques of `particles` or of
@@ -92,61 +146,133 @@ impl PairLoop<'_> {
         if RECORD {
             assert_eq!(records.len(), history.len());
         }
+        let mut batch = Batch::new();
+        // the particle whose own pairs are being summed, and its sums
+        let mut sums = OwnerSums { owner: usize::MAX, force: DVec3::ZERO, torque: DVec3::ZERO };
         for i in particles {
-            let (x_i, v_i, w_i, r_i) = (self.position[i], self.velocity[i], self.angular_velocity[i], self.radius[i]);
-            let mut force_i = DVec3::ZERO;
-            let mut torque_i = DVec3::ZERO;
+            let (x_i, r_i) = (self.position[i], self.radius[i]);
             for k in self.first[i] as usize..self.first[i + 1] as usize {
-                let local = k - pair0;
                 let j = self.partner[k] as usize;
-                let d = x_i - self.position[j] - self.image[k].shift(self.lengths);
+                let d = x_i - self.position[j] - self.shifts.of(self.image[k]);
                 let r_j = self.radius[j];
                 let radius_sum = r_i + r_j;
-                let xi = &mut history[local];
-                if d.length_squared() >= radius_sum * radius_sum {
+                let distance_squared = d.length_squared();
+                if distance_squared >= radius_sum * radius_sum {
                     // apart: no force, history reset (written only when it changes)
+                    let xi = &mut history[k - pair0];
                     if *xi != DVec3::ZERO {
                         *xi = DVec3::ZERO;
                     }
                     if RECORD {
-                        records[local] = PairOutput::default();
+                        records[k - pair0] = PairOutput::default();
                     }
                     continue;
                 }
-                let (v_j, w_j) = (self.velocity[j], self.angular_velocity[j]);
-                let input = PairInput {
-                    d,
-                    // relative velocity including the affine field across periodic images
-                    v_rel: v_i - v_j + self.strain_rate * d,
-                    omega_i: w_i,
-                    omega_j: w_j,
-                    r_i,
-                    r_j,
-                };
-                let damping = self.damping[k];
-                let constants = PairConstants {
-                    radius_sum,
-                    r_eff: r_i * r_j / radius_sum,
-                    damping_n: damping[0],
-                    damping_t: damping[1],
-                };
-                let o = self.law.contact(&input, &constants, xi, self.dt, self.update_history);
-                force_i += o.force_on_i;
-                torque_i -= o.c_i * o.n_cross_ft;
-                let mut torque_j = -(o.c_j * o.n_cross_ft);
-                if ROLLING {
-                    let m = rolling::torque(self.rolling_friction, constants.r_eff, o.normal_force, w_i - w_j);
-                    torque_i += m;
-                    torque_j -= m;
-                }
-                // SAFETY: j is a partner of this block's particles (caller's contract)
-                unsafe { out.add(j, -o.force_on_i, torque_j) };
-                if RECORD {
-                    records[local] = o;
+                let b = batch.len;
+                batch.pair[b] = k as u32;
+                batch.owner[b] = i as u32;
+                batch.d[b] = d;
+                batch.distance_squared[b] = distance_squared;
+                batch.radius_sum[b] = radius_sum;
+                batch.r_eff[b] = r_i * r_j;
+                batch.len += 1;
+                if batch.len == BATCH {
+                    // SAFETY: forwarded contract
+                    unsafe { self.evaluate::<RECORD, ROLLING>(&mut batch, &mut sums, pair0, history, records, out) };
                 }
             }
-            // SAFETY: i belongs to this block (caller's contract)
-            unsafe { out.add(i, force_i, torque_i) };
+        }
+        // SAFETY: forwarded contract
+        unsafe {
+            self.evaluate::<RECORD, ROLLING>(&mut batch, &mut sums, pair0, history, records, out);
+            sums.flush(out);
+        }
+    }
+
+    /// Forces of the pairs of a batch, in batch order; empties it.
+    ///
+    /// # Safety
+    /// As [`run_block`](Self::run_block).
+    #[inline(always)]
+    unsafe fn evaluate<const RECORD: bool, const ROLLING: bool>(
+        &self,
+        batch: &mut Batch,
+        sums: &mut OwnerSums,
+        pair0: usize,
+        history: &mut [DVec3],
+        records: &mut [PairOutput],
+        out: &SharedForces,
+    ) {
+        batch.take_roots();
+        for b in 0..batch.len {
+            let (k, i) = (batch.pair[b] as usize, batch.owner[b] as usize);
+            if i != sums.owner {
+                // SAFETY: forwarded contract
+                unsafe { sums.flush(out) };
+                *sums = OwnerSums { owner: i, force: DVec3::ZERO, torque: DVec3::ZERO };
+            }
+            let local = k - pair0;
+            let j = self.partner[k] as usize;
+            let d = batch.d[b];
+            let (w_i, w_j) = (self.angular_velocity[i], self.angular_velocity[j]);
+            let input = PairInput {
+                d,
+                // relative velocity including the affine field across periodic images
+                v_rel: self.velocity[i] - self.velocity[j] + self.strain_rate * d,
+                omega_i: w_i,
+                omega_j: w_j,
+                r_i: self.radius[i],
+                r_j: self.radius[j],
+            };
+            let damping = self.damping[k];
+            let constants = PairConstants {
+                radius_sum: batch.radius_sum[b],
+                r_eff: batch.r_eff[b],
+                damping_n: damping[0],
+                damping_t: damping[1],
+            };
+            let o = self.law.contact_with(
+                &input,
+                &constants,
+                &batch.geometry[b],
+                &mut history[local],
+                self.dt,
+                self.update_history,
+            );
+            sums.force += o.force_on_i;
+            sums.torque -= o.c_i * o.n_cross_ft;
+            let mut torque_j = -(o.c_j * o.n_cross_ft);
+            if ROLLING {
+                let m = rolling::torque(self.rolling_friction, constants.r_eff, o.normal_force, w_i - w_j);
+                sums.torque += m;
+                torque_j -= m;
+            }
+            // SAFETY: j is a partner of this block's particles (caller's contract)
+            unsafe { out.add(j, -o.force_on_i, torque_j) };
+            if RECORD {
+                records[local] = o;
+            }
+        }
+        batch.len = 0;
+    }
+}
+
+/// The running sums of one particle's own pairs.
+struct OwnerSums {
+    owner: usize,
+    force: DVec3,
+    torque: DVec3,
+}
+
+impl OwnerSums {
+    /// Add the sums to the owner (once, after its last touching pair).
+    ///
+    /// # Safety
+    /// The owner belongs to the block being run.
+    #[inline(always)]
+    unsafe fn flush(&self, out: &SharedForces) {
+        if self.owner != usize::MAX {
+            unsafe { out.add(self.owner, self.force, self.torque) };
         }
     }
 }

@@ -295,7 +295,7 @@ impl Simulation {
             law: self.law,
             dt: self.dt,
             strain_rate: self.strain_rate,
-            lengths: self.cell.lengths,
+            shifts: crate::neighbor::PeriodicShifts::new(self.cell.lengths),
             update_history,
             rolling_friction: self.options.rolling_friction,
         };

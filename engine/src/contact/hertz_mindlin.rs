@@ -61,6 +61,26 @@ pub struct PairOutput {
     pub normal_force: f64,
 }
 
+/// The roots and reciprocal of a contact's geometry: `r = |d|`, `1/r`, the contact radius
+/// `a = √(R* δ)` with `δ = R_i + R_j − r`, and `√a` (the damping scales with it).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ContactGeometry {
+    pub r: f64,
+    pub inv_r: f64,
+    pub a: f64,
+    pub sqrt_a: f64,
+}
+
+impl ContactGeometry {
+    /// From `|d|²`, `R_i + R_j` and `R*` (m², m, m).
+    #[inline(always)]
+    pub fn new(distance_squared: f64, radius_sum: f64, r_eff: f64) -> Self {
+        let r = distance_squared.sqrt();
+        let a = (r_eff * (radius_sum - r)).sqrt();
+        ContactGeometry { r, inv_r: 1.0 / r, a, sqrt_a: a.sqrt() }
+    }
+}
+
 /// Per-pair constants of the law, computed once per neighbour build: `R_i + R_j`, `R*`, and
 /// the damping prefactors `γ/√a` (`γ_n = −2√(5/6) β √(2E* m*) √a`, `γ_t = … √(8G* m*) √a`).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -113,11 +133,25 @@ impl HertzMindlin {
         dt: f64,
         update_history: bool,
     ) -> PairOutput {
-        let r = p.d.length();
-        let n = p.d * (1.0 / r);
-        let delta = k.radius_sum - r;
-        let a = (k.r_eff * delta).sqrt();
-        let sqrt_a = a.sqrt();
+        let g = ContactGeometry::new(p.d.length_squared(), k.radius_sum, k.r_eff);
+        self.contact_with(p, k, &g, xi, dt, update_history)
+    }
+
+    /// [`contact`](Self::contact) with the square roots and the division of the geometry
+    /// already taken (the engine takes them for many pairs at once, in SIMD lanes).
+    #[inline(always)]
+    pub fn contact_with(
+        &self,
+        p: &PairInput,
+        k: &PairConstants,
+        g: &ContactGeometry,
+        xi: &mut DVec3,
+        dt: f64,
+        update_history: bool,
+    ) -> PairOutput {
+        let n = p.d * g.inv_r;
+        let delta = k.radius_sum - g.r;
+        let (a, sqrt_a) = (g.a, g.sqrt_a);
         let kn = 4.0 / 3.0 * self.e_eff * a;
         let kt = mindlin::stiffness(self.g_eff, a);
         let gamma_n = k.damping_n * sqrt_a;

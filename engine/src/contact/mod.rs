@@ -10,4 +10,4 @@ pub mod hertz_mindlin;
 pub mod mindlin;
 pub mod rolling;
 
-pub use hertz_mindlin::{HertzMindlin, PairConstants, PairInput, PairOutput};
+pub use hertz_mindlin::{ContactGeometry, HertzMindlin, PairConstants, PairInput, PairOutput};
