@@ -9,7 +9,7 @@
 //!   contact network; the bench and the runner ask for it only on the steps they measure);
 //! - `ROLLING` adds the rolling-resistance torque ([`crate::contact::rolling`]).
 
-use crate::contact::{rolling, ContactGeometry, HertzMindlin, PairConstants, PairInput, PairOutput};
+use crate::contact::{rolling, HertzMindlin, PairConstants, PairInput, PairOutput};
 use crate::neighbor::{PeriodicImage, PeriodicShifts};
 use glam::DVec3;
 use std::ops::Range;
@@ -74,18 +74,50 @@ impl SharedForces {
 /// Touching pairs gathered before their forces are evaluated (see [`PairLoop::run_block`]).
 const BATCH: usize = 64;
 
-/// A batch of touching pairs, structure of arrays: what the scan found, then the geometry
-/// that [`Batch::take_roots`] computes for all of them at once.
+/// Three components per lane, structure of arrays.
+#[derive(Clone, Copy)]
+struct Lanes3 {
+    x: [f64; BATCH],
+    y: [f64; BATCH],
+    z: [f64; BATCH],
+}
+
+impl Lanes3 {
+    const ZERO: Lanes3 = Lanes3 { x: [0.0; BATCH], y: [0.0; BATCH], z: [0.0; BATCH] };
+
+    #[inline(always)]
+    fn get(&self, b: usize) -> DVec3 {
+        DVec3::new(self.x[b], self.y[b], self.z[b])
+    }
+
+    #[inline(always)]
+    fn set(&mut self, b: usize, v: DVec3) {
+        (self.x[b], self.y[b], self.z[b]) = (v.x, v.y, v.z);
+    }
+}
+
+/// A batch of touching pairs in structure-of-arrays lanes: what the scan gathered (pair,
+/// owner, separation, velocities, radii, damping, shear history), then the law's output.
 struct Batch {
     len: usize,
     pair: [u32; BATCH],
     owner: [u32; BATCH],
-    d: [DVec3; BATCH],
-    distance_squared: [f64; BATCH],
-    radius_sum: [f64; BATCH],
-    /// `R_i R_j`, then `R* = R_i R_j / (R_i + R_j)` after [`Batch::take_roots`]
+    d: Lanes3,
+    v_rel: Lanes3,
+    omega_i: Lanes3,
+    omega_j: Lanes3,
+    history: Lanes3,
+    r_i: [f64; BATCH],
+    r_j: [f64; BATCH],
+    damping_n: [f64; BATCH],
+    damping_t: [f64; BATCH],
+    // outputs
+    force_on_i: Lanes3,
+    n_cross_ft: Lanes3,
+    c_i: [f64; BATCH],
+    c_j: [f64; BATCH],
+    normal_force: [f64; BATCH],
     r_eff: [f64; BATCH],
-    geometry: [ContactGeometry; BATCH],
 }
 
 impl Batch {
@@ -94,28 +126,65 @@ impl Batch {
             len: 0,
             pair: [0; BATCH],
             owner: [0; BATCH],
-            d: [DVec3::ZERO; BATCH],
-            distance_squared: [0.0; BATCH],
-            radius_sum: [0.0; BATCH],
+            d: Lanes3::ZERO,
+            v_rel: Lanes3::ZERO,
+            omega_i: Lanes3::ZERO,
+            omega_j: Lanes3::ZERO,
+            history: Lanes3::ZERO,
+            r_i: [0.0; BATCH],
+            r_j: [0.0; BATCH],
+            damping_n: [0.0; BATCH],
+            damping_t: [0.0; BATCH],
+            force_on_i: Lanes3::ZERO,
+            n_cross_ft: Lanes3::ZERO,
+            c_i: [0.0; BATCH],
+            c_j: [0.0; BATCH],
+            normal_force: [0.0; BATCH],
             r_eff: [0.0; BATCH],
-            geometry: [ContactGeometry::default(); BATCH],
         }
     }
 
-    /// `R*`, the square roots and divisions of every pair of the batch, in one branch-free loop
-    /// that the compiler vectorises (IEEE square root and division are exact in every SIMD
-    /// lane, so this equals [`ContactGeometry::new`] pair by pair).
+    /// The contact law on every lane: one loop without branches (the law is branch-free,
+    /// [`HertzMindlin::contact`]) that the compiler vectorises; IEEE arithmetic is exact per
+    /// lane, so each lane equals the scalar law bit for bit. All `BATCH` lanes are computed
+    /// (lanes past `len` hold stale inputs whose outputs are never read).
     #[inline(always)]
-    fn take_roots(&mut self) {
-        let n = self.len;
-        for (((g, &rsq), &rs), re) in self.geometry[..n]
-            .iter_mut()
-            .zip(&self.distance_squared[..n])
-            .zip(&self.radius_sum[..n])
-            .zip(&mut self.r_eff[..n])
-        {
-            *re /= rs;
-            *g = ContactGeometry::new(rsq, rs, *re);
+    fn apply_law<const UPDATE_HISTORY: bool>(&mut self, law: &HertzMindlin, dt: f64) {
+        for b in 0..BATCH {
+            let (r_i, r_j) = (self.r_i[b], self.r_j[b]);
+            let d = self.d.get(b);
+            let radius_sum = r_i + r_j;
+            let r_eff = r_i * r_j / radius_sum;
+            let input = PairInput {
+                d,
+                v_rel: self.v_rel.get(b),
+                omega_i: self.omega_i.get(b),
+                omega_j: self.omega_j.get(b),
+                r_i,
+                r_j,
+            };
+            let constants =
+                PairConstants { radius_sum, r_eff, damping_n: self.damping_n[b], damping_t: self.damping_t[b] };
+            let mut xi = self.history.get(b);
+            let o = law.contact(&input, &constants, &mut xi, dt, UPDATE_HISTORY);
+            self.history.set(b, xi);
+            self.force_on_i.set(b, o.force_on_i);
+            self.n_cross_ft.set(b, o.n_cross_ft);
+            self.c_i[b] = o.c_i;
+            self.c_j[b] = o.c_j;
+            self.normal_force[b] = o.normal_force;
+            self.r_eff[b] = r_eff;
+        }
+    }
+
+    #[inline(always)]
+    fn output(&self, b: usize) -> PairOutput {
+        PairOutput {
+            force_on_i: self.force_on_i.get(b),
+            n_cross_ft: self.n_cross_ft.get(b),
+            c_i: self.c_i[b],
+            c_j: self.c_j[b],
+            normal_force: self.normal_force[b],
         }
     }
 }
@@ -126,9 +195,9 @@ impl PairLoop<'_> {
     /// `first[particles.start]..first[particles.end]`.
     ///
     /// The pairs are scanned in order (particle by particle, each particle's list in order);
-    /// the touching ones fill a [`Batch`], whose square roots are taken together, then their
-    /// forces are evaluated in the same order. Each particle sums its own pairs locally and
-    /// adds the sum once; partners receive their share at once.
+    /// the touching ones fill a [`Batch`], the law runs on the whole batch in SIMD lanes, and
+    /// the forces are applied in the same order. Each particle sums its own pairs locally
+    /// and adds the sum once; partners receive their share at once.
     ///
     /// # Safety
     /// While this runs, no other thread accesses the forces or torques of `particles` or of
@@ -146,20 +215,19 @@ impl PairLoop<'_> {
         if RECORD {
             assert_eq!(records.len(), history.len());
         }
-        let mut batch = Batch::new();
+        let mut batch = Box::new(Batch::new());
         // the particle whose own pairs are being summed, and its sums
         let mut sums = OwnerSums { owner: usize::MAX, force: DVec3::ZERO, torque: DVec3::ZERO };
         for i in particles {
-            let (x_i, r_i) = (self.position[i], self.radius[i]);
+            let (x_i, v_i, w_i, r_i) = (self.position[i], self.velocity[i], self.angular_velocity[i], self.radius[i]);
             for k in self.first[i] as usize..self.first[i + 1] as usize {
                 let j = self.partner[k] as usize;
                 let d = x_i - self.position[j] - self.shifts.of(self.image[k]);
                 let r_j = self.radius[j];
                 let radius_sum = r_i + r_j;
-                let distance_squared = d.length_squared();
-                if distance_squared >= radius_sum * radius_sum {
+                let xi = &mut history[k - pair0];
+                if d.length_squared() >= radius_sum * radius_sum {
                     // apart: no force, history reset (written only when it changes)
-                    let xi = &mut history[k - pair0];
                     if *xi != DVec3::ZERO {
                         *xi = DVec3::ZERO;
                     }
@@ -171,10 +239,17 @@ impl PairLoop<'_> {
                 let b = batch.len;
                 batch.pair[b] = k as u32;
                 batch.owner[b] = i as u32;
-                batch.d[b] = d;
-                batch.distance_squared[b] = distance_squared;
-                batch.radius_sum[b] = radius_sum;
-                batch.r_eff[b] = r_i * r_j;
+                batch.d.set(b, d);
+                // relative velocity including the affine field across periodic images
+                batch.v_rel.set(b, v_i - self.velocity[j] + self.strain_rate * d);
+                batch.omega_i.set(b, w_i);
+                batch.omega_j.set(b, self.angular_velocity[j]);
+                batch.history.set(b, *xi);
+                batch.r_i[b] = r_i;
+                batch.r_j[b] = r_j;
+                let [damping_n, damping_t] = self.damping[k];
+                batch.damping_n[b] = damping_n;
+                batch.damping_t[b] = damping_t;
                 batch.len += 1;
                 if batch.len == BATCH {
                     // SAFETY: forwarded contract
@@ -189,7 +264,7 @@ impl PairLoop<'_> {
         }
     }
 
-    /// Forces of the pairs of a batch, in batch order; empties it.
+    /// The law on a batch, then its forces applied in batch order; empties it.
     ///
     /// # Safety
     /// As [`run_block`](Self::run_block).
@@ -203,7 +278,14 @@ impl PairLoop<'_> {
         records: &mut [PairOutput],
         out: &SharedForces,
     ) {
-        batch.take_roots();
+        if batch.len == 0 {
+            return;
+        }
+        if self.update_history {
+            batch.apply_law::<true>(&self.law, self.dt);
+        } else {
+            batch.apply_law::<false>(&self.law, self.dt);
+        }
         for b in 0..batch.len {
             let (k, i) = (batch.pair[b] as usize, batch.owner[b] as usize);
             if i != sums.owner {
@@ -212,38 +294,15 @@ impl PairLoop<'_> {
                 *sums = OwnerSums { owner: i, force: DVec3::ZERO, torque: DVec3::ZERO };
             }
             let local = k - pair0;
-            let j = self.partner[k] as usize;
-            let d = batch.d[b];
-            let (w_i, w_j) = (self.angular_velocity[i], self.angular_velocity[j]);
-            let input = PairInput {
-                d,
-                // relative velocity including the affine field across periodic images
-                v_rel: self.velocity[i] - self.velocity[j] + self.strain_rate * d,
-                omega_i: w_i,
-                omega_j: w_j,
-                r_i: self.radius[i],
-                r_j: self.radius[j],
-            };
-            let damping = self.damping[k];
-            let constants = PairConstants {
-                radius_sum: batch.radius_sum[b],
-                r_eff: batch.r_eff[b],
-                damping_n: damping[0],
-                damping_t: damping[1],
-            };
-            let o = self.law.contact_with(
-                &input,
-                &constants,
-                &batch.geometry[b],
-                &mut history[local],
-                self.dt,
-                self.update_history,
-            );
+            history[local] = batch.history.get(b);
+            let o = batch.output(b);
             sums.force += o.force_on_i;
             sums.torque -= o.c_i * o.n_cross_ft;
             let mut torque_j = -(o.c_j * o.n_cross_ft);
+            let j = self.partner[k] as usize;
             if ROLLING {
-                let m = rolling::torque(self.rolling_friction, constants.r_eff, o.normal_force, w_i - w_j);
+                let omega_rel = batch.omega_i.get(b) - batch.omega_j.get(b);
+                let m = rolling::torque(self.rolling_friction, batch.r_eff[b], o.normal_force, omega_rel);
                 sums.torque += m;
                 torque_j -= m;
             }

@@ -166,17 +166,17 @@ impl HertzMindlin {
             *xi += vtr * dt;
             *xi -= xi.dot(n) * n;
         }
-        let mut ft = -kt * *xi;
+        let ft = -kt * *xi;
         let cap = self.friction * fn_.abs();
-        // Coulomb test on the elastic part, |k_t ξ| > μ|F_n|, compared squared (the root is
-        // needed only when sliding)
-        if kt * kt * xi.length_squared() > cap * cap {
-            let ft_elastic = kt * xi.length();
-            ft *= cap / ft_elastic;
-            *xi = -ft / kt;
-        } else {
-            ft -= gamma_t * vtr;
-        }
+        // Coulomb test on the elastic part, |k_t ξ| > μ|F_n| (compared squared). Sliding: the
+        // elastic force is scaled onto the cone and the history follows it, no damping;
+        // sticking: elastic plus damping. Both are computed and one is selected, so the law
+        // has no branch and runs in SIMD lanes (the sliding root is wasted when sticking).
+        let sliding = kt * kt * xi.length_squared() > cap * cap;
+        let ft_sliding = ft * (cap / (kt * xi.length()));
+        let ft_sticking = ft - gamma_t * vtr;
+        let ft = if sliding { ft_sliding } else { ft_sticking };
+        *xi = if sliding { -ft_sliding / kt } else { *xi };
         PairOutput { force_on_i: fn_ * n + ft, n_cross_ft: n.cross(ft), c_i, c_j, normal_force: fn_ }
     }
 }
