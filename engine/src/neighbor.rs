@@ -104,7 +104,11 @@ impl NeighborList {
         }
         let limit = (half - strain).powi(2);
         // positions are wrapped only at builds, so p − q is the true displacement
-        positions.par_iter().zip(&self.reference).any(|(p, q)| (*p - *q).length_squared() > limit)
+        positions
+            .par_iter()
+            .zip(&self.reference)
+            .with_min_len(crate::simulation::PARTICLES_PER_TASK)
+            .any(|(p, q)| (*p - *q).length_squared() > limit)
     }
 
     /// Rebuild for the current positions (wrapped into the cell) and radii.

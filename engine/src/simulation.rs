@@ -79,6 +79,10 @@ fn spatial_order(pack: &Pack) -> Vec<usize> {
     order
 }
 
+/// Particle loops (kicks, drift, damping, zeroing) hand each rayon task at least this many
+/// particles: below it, splitting costs more than it saves.
+pub const PARTICLES_PER_TASK: usize = 4096;
+
 fn secs(d: Duration) -> f64 {
     d.as_secs_f64()
 }
@@ -193,21 +197,40 @@ impl Simulation {
     fn half_kick(&mut self) {
         let h = 0.5 * self.dt;
         let p = &mut self.particles;
-        p.velocity.par_iter_mut().zip(&p.force).zip(&p.inv_mass).for_each(|((v, f), im)| *v += h * im * *f);
-        p.angular_velocity.par_iter_mut().zip(&p.torque).zip(&p.inv_inertia).for_each(|((w, t), ii)| *w += h * ii * *t);
+        p.velocity
+            .par_iter_mut()
+            .zip(&p.force)
+            .zip(&p.inv_mass)
+            .with_min_len(PARTICLES_PER_TASK)
+            .for_each(|((v, f), im)| *v += h * im * *f);
+        p.angular_velocity
+            .par_iter_mut()
+            .zip(&p.torque)
+            .zip(&p.inv_inertia)
+            .with_min_len(PARTICLES_PER_TASK)
+            .for_each(|((w, t), ii)| *w += h * ii * *t);
     }
 
     /// First half kick and drift in one pass over the particles.
     fn half_kick_and_drift(&mut self) {
         let (h, dt) = (0.5 * self.dt, self.dt);
         let p = &mut self.particles;
-        p.position.par_iter_mut().zip(p.velocity.par_iter_mut()).zip(&p.force).zip(&p.inv_mass).for_each(
-            |(((x, v), f), im)| {
+        p.position
+            .par_iter_mut()
+            .zip(p.velocity.par_iter_mut())
+            .zip(&p.force)
+            .zip(&p.inv_mass)
+            .with_min_len(PARTICLES_PER_TASK)
+            .for_each(|(((x, v), f), im)| {
                 *v += h * im * *f;
                 *x += dt * *v;
-            },
-        );
-        p.angular_velocity.par_iter_mut().zip(&p.torque).zip(&p.inv_inertia).for_each(|((w, t), ii)| *w += h * ii * *t);
+            });
+        p.angular_velocity
+            .par_iter_mut()
+            .zip(&p.torque)
+            .zip(&p.inv_inertia)
+            .with_min_len(PARTICLES_PER_TASK)
+            .for_each(|((w, t), ii)| *w += h * ii * *t);
     }
 
     /// Homothetic deformation of the cell at `strain_rate`: positions follow affinely,
@@ -217,7 +240,7 @@ impl Simulation {
             return;
         }
         let map = self.cell.deform(self.strain_rate * self.dt);
-        self.particles.position.par_iter_mut().for_each(|x| *x = map(*x));
+        self.particles.position.par_iter_mut().with_min_len(PARTICLES_PER_TASK).for_each(|x| *x = map(*x));
     }
 
     /// Cundall's local damping: `F ← F − α |F| sign(v)` per component (force and torque).
@@ -229,8 +252,8 @@ impl Simulation {
             }
         };
         let p = &mut self.particles;
-        p.force.par_iter_mut().zip(&p.velocity).for_each(|(f, v)| damp(f, v));
-        p.torque.par_iter_mut().zip(&p.angular_velocity).for_each(|(t, w)| damp(t, w));
+        p.force.par_iter_mut().zip(&p.velocity).with_min_len(PARTICLES_PER_TASK).for_each(|(f, v)| damp(f, v));
+        p.torque.par_iter_mut().zip(&p.angular_velocity).with_min_len(PARTICLES_PER_TASK).for_each(|(t, w)| damp(t, w));
     }
 
     /// Forces and torques of the current state: the pair loop over the blocks of the
@@ -251,15 +274,15 @@ impl Simulation {
         if self.options.gravity != DVec3::ZERO {
             let g = self.options.gravity;
             let p = &mut self.particles;
-            p.force.par_iter_mut().zip(&p.mass).for_each(|(f, m)| *f += *m * g);
+            p.force.par_iter_mut().zip(&p.mass).with_min_len(PARTICLES_PER_TASK).for_each(|(f, m)| *f += *m * g);
         }
         self.timers.force_seconds += secs(t.elapsed());
     }
 
     fn pair_forces<const RECORD: bool, const ROLLING: bool>(&mut self, update_history: bool) {
         let p = &mut self.particles;
-        p.force.par_iter_mut().for_each(|f| *f = DVec3::ZERO);
-        p.torque.par_iter_mut().for_each(|t| *t = DVec3::ZERO);
+        p.force.par_iter_mut().with_min_len(PARTICLES_PER_TASK).for_each(|f| *f = DVec3::ZERO);
+        p.torque.par_iter_mut().with_min_len(PARTICLES_PER_TASK).for_each(|t| *t = DVec3::ZERO);
         let nl = &mut self.neighbors;
         if RECORD {
             self.records.resize(nl.pairs(), PairOutput::default());
