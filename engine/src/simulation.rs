@@ -380,7 +380,10 @@ impl Simulation {
         &self.records
     }
 
-    /// Love–Weber contact stress tensor (compression positive), from the last force call.
+    /// Love–Weber contact stress tensor `σ = (1/V) Σ_c f_c ⊗ d_c` over the touching pairs
+    /// (compression positive), Pa, from the last force call. Like every measure it reads the
+    /// pair records: the last step must have been a [`step_recorded`](Self::step_recorded)
+    /// (or no step since construction or [`set_walls`](Self::set_walls)); it panics otherwise.
     pub fn contact_stress(&self) -> DMat3 {
         let records = self.records();
         let p = &self.particles;
@@ -421,6 +424,9 @@ impl Simulation {
         (c, counts)
     }
 
+    /// Stress, pressure, porosity, coordination (all and mechanical, without rattlers), kinetic
+    /// and elastic energies and the unbalanced-force ratio of the current state (the last step
+    /// must have been recorded, see [`contact_stress`](Self::contact_stress)).
     pub fn measures(&self) -> StateMeasures {
         let p = &self.particles;
         let n = p.len();
