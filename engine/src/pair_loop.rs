@@ -5,7 +5,7 @@
 //! locally and `j` receives the opposite force at once (Newton's third law, each pair
 //! evaluated once). Optional sub-models are compile-time switches, so a scene that does not
 //! enable them runs a loop without them:
-//! - `RECORD` keeps every pair's [`PairOutput`] (for stress, coordination, energies and the
+//! - `RECORD` keeps every pair's [`PairRecord`] (for stress, coordination, energies and the
 //!   contact network; the bench and the runner ask for it only on the steps they measure);
 //! - `ROLLING` adds the rolling-resistance torque ([`crate::contact::rolling`]).
 
@@ -68,6 +68,23 @@ impl SharedForces {
             *self.force.add(i) += f;
             *self.torque.add(i) += t;
         }
+    }
+}
+
+/// What a recorded step keeps of each pair for the measures (stress, coordination, energies,
+/// contact network): the force on the owner, N, and its lever arm `c_i = R_i − δ/2`, m (zero
+/// for a pair apart).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PairRecord {
+    pub force_on_i: DVec3,
+    pub lever_i: f64,
+}
+
+impl PairRecord {
+    /// The pair touched at the recorded force call.
+    #[inline]
+    pub fn touching(&self) -> bool {
+        self.lever_i > 0.0
     }
 }
 
@@ -207,7 +224,7 @@ impl PairLoop<'_> {
         &self,
         particles: Range<usize>,
         history: &mut [DVec3],
-        records: &mut [PairOutput],
+        records: &mut [PairRecord],
         out: &SharedForces,
     ) {
         let pair0 = self.first[particles.start] as usize;
@@ -232,7 +249,7 @@ impl PairLoop<'_> {
                         *xi = DVec3::ZERO;
                     }
                     if RECORD {
-                        records[k - pair0] = PairOutput::default();
+                        records[k - pair0] = PairRecord::default();
                     }
                     continue;
                 }
@@ -275,7 +292,7 @@ impl PairLoop<'_> {
         sums: &mut OwnerSums,
         pair0: usize,
         history: &mut [DVec3],
-        records: &mut [PairOutput],
+        records: &mut [PairRecord],
         out: &SharedForces,
     ) {
         if batch.len == 0 {
@@ -309,7 +326,7 @@ impl PairLoop<'_> {
             // SAFETY: j is a partner of this block's particles (caller's contract)
             unsafe { out.add(j, -o.force_on_i, torque_j) };
             if RECORD {
-                records[local] = o;
+                records[local] = PairRecord { force_on_i: o.force_on_i, lever_i: o.c_i };
             }
         }
         batch.len = 0;

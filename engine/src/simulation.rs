@@ -2,11 +2,11 @@
 
 use crate::cell::PeriodicCell;
 use crate::contact::hertz::energy as hertz_energy;
-use crate::contact::{HertzMindlin, PairOutput};
+use crate::contact::HertzMindlin;
 use crate::measures::{mat_to_array, StateMeasures};
 use crate::neighbor::NeighborList;
 use crate::pack::Pack;
-use crate::pair_loop::{PairLoop, SharedForces};
+use crate::pair_loop::{PairLoop, PairRecord, SharedForces};
 use crate::particles::Particles;
 use crate::schedule::BlockSchedule;
 use glam::{DMat3, DVec3};
@@ -50,9 +50,8 @@ pub struct Simulation {
     pub timers: StepTimers,
     /// conflict-free parallel schedule of the pair loop, rebuilt with the neighbour list
     pub schedule: BlockSchedule,
-    /// every pair's output (force on i, n × F_t, lever arms, normal force) of the last
-    /// recorded force call, for the measures
-    records: Vec<PairOutput>,
+    /// every pair's force on i and lever arm of the last recorded force call, for the measures
+    records: Vec<PairRecord>,
     /// the step whose force call filled `records` (None: stale)
     records_step: Option<u64>,
     /// per-pair damping prefactors `(γ_n, γ_t)/√a`, refreshed at every neighbour build (the
@@ -285,11 +284,11 @@ impl Simulation {
         p.torque.par_iter_mut().with_min_len(PARTICLES_PER_TASK).for_each(|t| *t = DVec3::ZERO);
         let nl = &mut self.neighbors;
         if RECORD {
-            self.records.resize(nl.pairs(), PairOutput::default());
+            self.records.resize(nl.pairs(), PairRecord::default());
         }
         let schedule = &self.schedule;
         // each block's slices of the pair arrays, handed out phase by phase
-        let mut slices: Vec<Option<(&mut [DVec3], &mut [PairOutput])>> = Vec::with_capacity(schedule.blocks());
+        let mut slices: Vec<Option<(&mut [DVec3], &mut [PairRecord])>> = Vec::with_capacity(schedule.blocks());
         let (mut history, mut records) = (nl.history.as_mut_slice(), self.records.as_mut_slice());
         for b in 0..schedule.blocks() as u32 {
             let range = schedule.particles(b);
@@ -371,7 +370,7 @@ impl Simulation {
 
     /// The pair records of the last force call, which must have been recorded (a set-up
     /// call, or [`step_recorded`](Self::step_recorded) as the last step).
-    fn records(&self) -> &[PairOutput] {
+    fn records(&self) -> &[PairRecord] {
         assert_eq!(
             self.records_step,
             Some(self.step_count),
@@ -391,7 +390,7 @@ impl Simulation {
         let mut s = DMat3::ZERO;
         for k in 0..nl.pairs() {
             let o = &records[k];
-            if o.c_i == 0.0 && o.force_on_i == DVec3::ZERO {
+            if !o.touching() {
                 continue;
             }
             let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
@@ -415,7 +414,7 @@ impl Simulation {
         let mut counts = vec![0u32; self.particles.len()];
         let mut c = 0;
         for k in 0..nl.pairs() {
-            if records[k].c_i > 0.0 {
+            if records[k].touching() {
                 c += 1;
                 counts[nl.owner[k] as usize] += 1;
                 counts[nl.partner[k] as usize] += 1;
@@ -449,7 +448,7 @@ impl Simulation {
         let mut contact_force_sum = 0.0;
         for k in 0..nl.pairs() {
             let o = &records[k];
-            if o.c_i <= 0.0 {
+            if !o.touching() {
                 continue;
             }
             let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
@@ -491,7 +490,7 @@ impl Simulation {
         let mut forces = Vec::new();
         for k in 0..nl.pairs() {
             let o = &records[k];
-            if o.c_i <= 0.0 {
+            if !o.touching() {
                 continue;
             }
             let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
@@ -504,7 +503,7 @@ impl Simulation {
 
     /// Bytes per particle held by the particle store and the neighbour/contact lists.
     pub fn bytes_per_particle(&self) -> f64 {
-        let pairs = self.records.capacity() * std::mem::size_of::<PairOutput>()
+        let pairs = self.records.capacity() * std::mem::size_of::<PairRecord>()
             + self.pair_damping.capacity() * std::mem::size_of::<[f64; 2]>();
         (self.particles.bytes() + self.neighbors.bytes() + pairs) as f64 / self.particles.len() as f64
     }
