@@ -202,6 +202,11 @@ impl Simulation {
             .zip(&p.inv_mass)
             .with_min_len(PARTICLES_PER_TASK)
             .for_each(|((v, f), im)| *v += h * im * *f);
+        Self::kick_rotation(p, h);
+    }
+
+    /// `ω += h I⁻¹ T` for every particle.
+    fn kick_rotation(p: &mut Particles, h: f64) {
         p.angular_velocity
             .par_iter_mut()
             .zip(&p.torque)
@@ -224,12 +229,7 @@ impl Simulation {
                 *v += h * im * *f;
                 *x += dt * *v;
             });
-        p.angular_velocity
-            .par_iter_mut()
-            .zip(&p.torque)
-            .zip(&p.inv_inertia)
-            .with_min_len(PARTICLES_PER_TASK)
-            .for_each(|((w, t), ii)| *w += h * ii * *t);
+        Self::kick_rotation(p, h);
     }
 
     /// Homothetic deformation of the cell at `strain_rate`: positions follow affinely,
