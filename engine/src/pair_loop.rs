@@ -1,7 +1,8 @@
 //! The sphere–sphere pair loop of one block of the [`BlockSchedule`](crate::schedule).
 //!
-//! For each particle `i` of the block, in index order, and each of its pairs `(i, j)`,
-//! `j > i`, in list order: the contact law gives the force on `i`; `i` sums its own pairs
+//! For each particle `i` of the block, in index order, and each of its pairs `(i, j)` (those
+//! it owns, [`crate::neighbor::owns`]), in list order: the contact law gives the force on `i`;
+//! `i` sums its own pairs
 //! locally and `j` receives the opposite force at once (Newton's third law, each pair
 //! evaluated once). Optional sub-models are compile-time switches, so a scene that does not
 //! enable them runs a loop without them:
@@ -12,6 +13,7 @@
 use crate::contact::{rolling, HertzMindlin, PairConstants, PairInput, PairOutput};
 use crate::neighbor::{PeriodicImage, PeriodicShifts};
 use glam::DVec3;
+use std::marker::PhantomData;
 use std::ops::Range;
 
 /// Everything a block reads.
@@ -41,22 +43,24 @@ pub struct PairLoop<'a> {
 
 /// Force and torque arrays that several blocks write at once — each element by one block
 /// only, which the schedule guarantees.
-pub struct SharedForces {
+pub struct SharedForces<'a> {
     force: *mut DVec3,
     torque: *mut DVec3,
     len: usize,
+    /// the two arrays stay mutably borrowed while this lives
+    _borrow: PhantomData<&'a mut [DVec3]>,
 }
 
-// SAFETY: the pointers come from two live `&mut [DVec3]` that outlive every use (see
-// `SharedForces::new`), and concurrent blocks write disjoint elements.
-unsafe impl Send for SharedForces {}
-unsafe impl Sync for SharedForces {}
+// SAFETY: the pointers come from two `&'a mut [DVec3]` held for the lifetime `'a` of this
+// value, and concurrent blocks write disjoint elements (the schedule's guarantee).
+unsafe impl Send for SharedForces<'_> {}
+unsafe impl Sync for SharedForces<'_> {}
 
-impl SharedForces {
+impl<'a> SharedForces<'a> {
     /// Borrow `force` and `torque` (same length) for the duration of one pair loop.
-    pub fn new(force: &mut [DVec3], torque: &mut [DVec3]) -> Self {
+    pub fn new(force: &'a mut [DVec3], torque: &'a mut [DVec3]) -> Self {
         assert_eq!(force.len(), torque.len());
-        SharedForces { force: force.as_mut_ptr(), torque: torque.as_mut_ptr(), len: force.len() }
+        SharedForces { force: force.as_mut_ptr(), torque: torque.as_mut_ptr(), len: force.len(), _borrow: PhantomData }
     }
 
     /// # Safety
@@ -225,7 +229,7 @@ impl PairLoop<'_> {
         particles: Range<usize>,
         history: &mut [DVec3],
         records: &mut [PairRecord],
-        out: &SharedForces,
+        out: &SharedForces<'_>,
     ) {
         let pair0 = self.first[particles.start] as usize;
         assert_eq!(history.len(), self.first[particles.end] as usize - pair0);
@@ -293,7 +297,7 @@ impl PairLoop<'_> {
         pair0: usize,
         history: &mut [DVec3],
         records: &mut [PairRecord],
-        out: &SharedForces,
+        out: &SharedForces<'_>,
     ) {
         if batch.len == 0 {
             return;
@@ -346,7 +350,7 @@ impl OwnerSums {
     /// # Safety
     /// The owner belongs to the block being run.
     #[inline(always)]
-    unsafe fn flush(&self, out: &SharedForces) {
+    unsafe fn flush(&self, out: &SharedForces<'_>) {
         if self.owner != usize::MAX {
             unsafe { out.add(self.owner, self.force, self.torque) };
         }
