@@ -295,3 +295,131 @@ pub fn plot_compaction(
     std::fs::rename(&tmp, out)?;
     Ok(())
 }
+
+/// The moduli figure (like the paper's Fig. 7): bulk and shear moduli (GPa) and the wave
+/// velocities (m/s) of the probed states against the cement fraction of the pore space (%):
+/// relaxed DEM (filled circles, solid), affine DEM (open squares), the uniform-strain sum on the
+/// pack's own network (crosses) and the closed-form theory (dashed: contact-cement for cemented
+/// states, Digby/Walton for uncemented). Written atomically.
+pub fn plot_moduli(records: &[scenarios::runner::ModuliRecord], title: &str, out: &Path) -> anyhow::Result<()> {
+    if records.is_empty() {
+        anyhow::bail!("no probe stage: nothing to plot");
+    }
+    register_fonts();
+    let mut recs: Vec<&scenarios::runner::ModuliRecord> = records.iter().collect();
+    recs.sort_by(|a, b| a.cement_fraction.total_cmp(&b.cement_fraction));
+    let x: Vec<f64> = recs.iter().map(|r| 100.0 * r.cement_fraction).collect();
+    let x1 = x.iter().cloned().fold(0.0f64, f64::max).max(1.0) * 1.08;
+    let x0 = -0.04 * x1;
+    let tmp = out.with_extension("partial.png");
+    {
+        let root = BitMapBackend::new(&tmp, (1500, 560)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let root = root.titled(title, ("sans-serif", 22))?;
+        let panels = root.split_evenly((1, 3));
+        let blue = RGBColor(40, 100, 200);
+        let red = RGBColor(200, 40, 40);
+        type Get = fn(&scenarios::runner::ModuliRecord) -> [Option<f64>; 4];
+        let k: Get = |r| {
+            [
+                r.bulk_modulus,
+                Some(r.bulk_modulus_affine),
+                Some(r.bulk_modulus_uniform_strain),
+                Some(r.bulk_modulus_theory),
+            ]
+            .map(|v| v.map(|v| v / 1e9))
+        };
+        let g: Get = |r| {
+            [
+                r.shear_modulus,
+                Some(r.shear_modulus_affine),
+                Some(r.shear_modulus_uniform_strain),
+                Some(r.shear_modulus_theory),
+            ]
+            .map(|v| v.map(|v| v / 1e9))
+        };
+        let vp: Get = |r| {
+            let t = engine::probe::velocities(
+                engine::probe::Moduli { bulk: r.bulk_modulus_theory, shear: r.shear_modulus_theory },
+                r.density,
+            );
+            [r.vp, Some(r.vp_affine), None, Some(t.0)]
+        };
+        let vs: Get = |r| {
+            let t = engine::probe::velocities(
+                engine::probe::Moduli { bulk: r.bulk_modulus_theory, shear: r.shear_modulus_theory },
+                r.density,
+            );
+            [r.vs, Some(r.vs_affine), None, Some(t.1)]
+        };
+        let specs: [(&str, Vec<(&str, Get, RGBColor)>); 3] = [
+            ("bulk modulus K (GPa)", vec![("K", k, blue)]),
+            ("shear modulus G (GPa)", vec![("G", g, red)]),
+            ("velocity (m/s)", vec![("Vp", vp, blue), ("Vs", vs, red)]),
+        ];
+        for (panel, (ylabel, series)) in panels.iter().zip(specs) {
+            let hi = series
+                .iter()
+                .flat_map(|(_, f, _)| recs.iter().flat_map(move |r| f(r).into_iter().flatten()))
+                .filter(|v| v.is_finite())
+                .fold(0.0f64, f64::max);
+            let mut chart = ChartBuilder::on(panel)
+                .margin(15)
+                .x_label_area_size(50)
+                .y_label_area_size(70)
+                .build_cartesian_2d(x0..x1, 0.0..(hi * 1.12).max(1e-9))?;
+            chart
+                .configure_mesh()
+                .x_desc("cement (% of the pore space)")
+                .y_desc(ylabel)
+                .label_style(("sans-serif", 16))
+                .draw()?;
+            for (name, f, color) in series {
+                let col = |i: usize| -> Vec<(f64, f64)> {
+                    x.iter()
+                        .zip(&recs)
+                        .filter_map(|(&xv, r)| f(r)[i].filter(|v| v.is_finite()).map(|v| (xv, v)))
+                        .collect()
+                };
+                let relaxed = col(0);
+                chart
+                    .draw_series(LineSeries::new(relaxed.clone(), color.stroke_width(2)))?
+                    .label(format!("{name} DEM relaxed"))
+                    .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
+                chart.draw_series(relaxed.iter().map(|&p| Circle::new(p, 5, color.filled())))?;
+                chart
+                    .draw_series(col(1).into_iter().map(|p| Rectangle::new([p, p], color.stroke_width(1))))?
+                    .label(format!("{name} DEM affine"))
+                    .legend(move |(x, y)| Rectangle::new([(x + 5, y - 5), (x + 15, y + 5)], color.stroke_width(2)));
+                chart.draw_series(
+                    col(1)
+                        .into_iter()
+                        .map(|p| EmptyElement::at(p) + Rectangle::new([(-5, -5), (5, 5)], color.stroke_width(2))),
+                )?;
+                let us = col(2);
+                if !us.is_empty() {
+                    chart
+                        .draw_series(us.iter().map(|&p| Cross::new(p, 7, color.stroke_width(2))))?
+                        .label(format!("{name} uniform-strain sum"))
+                        .legend(move |(x, y)| Cross::new((x + 10, y), 6, color.stroke_width(2)));
+                }
+                let theory = col(3);
+                chart
+                    .draw_series(DashedLineSeries::new(theory.clone(), 8, 6, color.stroke_width(2)))?
+                    .label(format!("{name} theory"))
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(1)));
+                chart.draw_series(theory.iter().map(|&p| TriangleMarker::new(p, 5, color.mix(0.6).filled())))?;
+            }
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperLeft)
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 14))
+                .draw()?;
+        }
+        root.present()?;
+    }
+    std::fs::rename(&tmp, out)?;
+    Ok(())
+}

@@ -402,6 +402,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         "grain_failures": grain_failures(&summary.crush_events),
         "crushing": crushing_report(&effective, &summary),
         "crush_events": summary.crush_events,
+        "moduli": summary.moduli,
     });
     crate::output::atomic::write_json(&summary_path, &doc)?;
     let mut failures = Vec::new();
@@ -409,8 +410,16 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         failures.push(format!("the trajectory {} is incomplete: {e:#}", traj.display()));
     }
     let title = format!("{} ({} particles, seed {})", effective.scene.name, summary.particles, summary.seed);
-    if let Err(e) = crate::plot::plot_compaction(&summary.curve, summary.initial_porosity, &title, &figure) {
-        failures.push(format!("cannot write the figure {}: {e:#}", figure.display()));
+    if summary.curve.iter().any(|c| c.pressure > 0.0) {
+        if let Err(e) = crate::plot::plot_compaction(&summary.curve, summary.initial_porosity, &title, &figure) {
+            failures.push(format!("cannot write the figure {}: {e:#}", figure.display()));
+        }
+    }
+    let moduli_figure = a.out.join("moduli_vs_cement.png");
+    if !summary.moduli.is_empty() {
+        if let Err(e) = crate::plot::plot_moduli(&summary.moduli, &title, &moduli_figure) {
+            failures.push(format!("cannot write the figure {}: {e:#}", moduli_figure.display()));
+        }
     }
     #[cfg(feature = "viewer")]
     if let Some(v) = reporter.viewer.take() {

@@ -28,9 +28,9 @@
 //!
 //! **Properties.** Each bond's stiffnesses and tractions per unit load come from the contact
 //! laws at the chosen fidelity (exact, table, fit, punch), evaluated once at formation; the
-//! bond law is [`crate::contact::bond`]. The time step is lowered if a bond's critical step
-//! `2√(m*/k)` (translation) or `2√(I*/k)` (rotation) times the scene's safety factor is below
-//! it.
+//! bond law is [`crate::contact::bond`]. The time step is lowered to
+//! [`BONDED_STEP_FRACTION`] of the bonded network's critical step
+//! ([`bonded_network_critical_step`]) when that is below it.
 
 use crate::bonds::{BondGeometry, Cement, NewBond};
 use crate::contact::bond::BondStiffness;
@@ -67,7 +67,8 @@ pub struct CementSpec<'m> {
     pub model: &'m BondModel<'m>,
     /// restitution coefficient of the bonds' viscous damping, (0, 1]
     pub restitution: f64,
-    /// the time step is kept ≤ this fraction of the bonds' critical step
+    /// not used for bonds any more (their step is [`BONDED_STEP_FRACTION`] of the network's
+    /// critical step); kept for callers that set it
     pub time_step_safety: f64,
 }
 
@@ -101,6 +102,12 @@ pub struct CementReport {
     pub formation_seconds: f64,
     pub time_step_before: f64,
     pub time_step_after: f64,
+    /// the smallest one-pair estimate `2√(m*/k)` over the new bonds, s (for comparison)
+    #[serde(default)]
+    pub pair_critical_step: f64,
+    /// the bonded network's critical step ([`bonded_network_critical_step`]), s
+    #[serde(default)]
+    pub network_critical_step: f64,
     pub warnings: Vec<String>,
 }
 
@@ -212,8 +219,73 @@ fn describe(g: &Geometry, r_eq: f64, b: f64) -> String {
     }
 }
 
-/// The smallest critical time step of a bond between grains `i` and `j`: `2√(m*/k)` for the
-/// normal and shear springs, `2√(I*/k)` for twisting and bending, s.
+/// Fraction of [`bonded_network_critical_step`] the time step is kept below. The bound is an
+/// upper bound of the highest undamped frequency (Gershgorin), shortened by the damping
+/// ([`damped_step_factor`]); 0.7 leaves a margin (the damped estimate came out 12% above the
+/// measured limit), without the scene's Rayleigh safety factor (0.15) on top. Measured: a
+/// 300-grain glass/epoxy pack at 20 MPa with the per-pair rule used before
+/// (`0.15 × 2√(m*/k)`, 1.36e-8 s) was unstable at rest — round-off grew to breaking bonds in
+/// ~1000 steps — and stable at 1.22e-8 s; this rule gives 0.99e-8 s.
+pub const BONDED_STEP_FRACTION: f64 = 0.7;
+
+/// The critical time step `2/√λ_max` of velocity Verlet for the bonded network of `sim`, with
+/// `λ_max` bounded by Gershgorin's theorem on the mass-normalised stiffness matrix of the
+/// bonds' springs: a bond couples the translations of its grains (normal spring, vector
+/// `(1/√m_i, −1/√m_j)`), translations and rotations (shear spring acting at the contact point,
+/// `(1/√m_i, −1/√m_j, c_i/√I_i, c_j/√I_j)`, `c = R − δ/2` the lever arms), and rotations
+/// (twisting and bending, `(1/√I_i, −1/√I_j)`); each spring `k w wᵀ` adds `k |w_r| Σ|w|` to the
+/// row sum of every degree of freedom `r` it moves, and a row takes the largest of a bond's
+/// springs. `λ_max ≤ max_r Σ_bonds`. The shear–rotation coupling and the number of bonds at a
+/// grain make this several times smaller than one pair's `2√(m*/k)`. s (∞ without bonds).
+pub fn bonded_network_critical_step(sim: &Simulation) -> f64 {
+    let p = &sim.particles;
+    let index: std::collections::HashMap<u64, usize> = p.id.iter().enumerate().map(|(i, id)| (*id, i)).collect();
+    let n = p.len();
+    let (mut translation, mut rotation) = (vec![0.0f64; n], vec![0.0f64; n]);
+    let b = &sim.bonds;
+    for k in 0..b.len() {
+        if !b.alive[k] {
+            continue;
+        }
+        let (Some(&i), Some(&j)) = (index.get(&b.key[k].lo), index.get(&b.key[k].hi)) else { continue };
+        let s = &b.stiffness[k];
+        let d = sim.cell.minimum_image(p.position[i] - p.position[j]).length();
+        let delta = p.radius[i] + p.radius[j] - d;
+        let (ci, cj) = ((p.radius[i] - 0.5 * delta).max(0.0), (p.radius[j] - 0.5 * delta).max(0.0));
+        let (ti, tj) = (p.inv_mass[i].sqrt(), p.inv_mass[j].sqrt());
+        let (ri, rj) = (p.inv_inertia[i].sqrt(), p.inv_inertia[j].sqrt());
+        let shear_sum = ti + tj + ci * ri + cj * rj;
+        let rot_sum = ri + rj;
+        translation[i] += (s.normal * ti * (ti + tj)).max(s.shear * ti * shear_sum);
+        translation[j] += (s.normal * tj * (ti + tj)).max(s.shear * tj * shear_sum);
+        let turn = s.twisting.max(s.bending);
+        rotation[i] += (s.shear * ci * ri * shear_sum).max(turn * ri * rot_sum);
+        rotation[j] += (s.shear * cj * rj * shear_sum).max(turn * rj * rot_sum);
+    }
+    let lambda = translation.iter().chain(&rotation).cloned().fold(0.0f64, f64::max);
+    if lambda > 0.0 {
+        2.0 / lambda.sqrt()
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// How damping shortens the critical step of velocity Verlet: viscous damping of ratio ζ
+/// (from the restitution e: `ζ = −ln e/√(π² + ln² e)`) evaluated with the half-step velocity
+/// moves the limit from `ωdt < 2` to `ωdt < 2(√(1+ζ²) − ζ)`; Cundall's local damping α makes
+/// the restoring force up to `(1+α)` times the elastic one while a grain moves away from
+/// equilibrium, so frequencies up to `√(1+α)` higher. Factor `(√(1+ζ²) − ζ)/√(1+α)` (0.62 for
+/// e = 0.5, α = 0.7). Measured on the 300-grain pack of [`BONDED_STEP_FRACTION`]: the damped
+/// network estimate 1.42e-8 s against a bisected limit between 1.22e-8 and 1.29e-8 s.
+pub fn damped_step_factor(restitution: f64, local_damping: f64) -> f64 {
+    let l = restitution.clamp(1e-12, 1.0).ln();
+    let zeta = -l / (std::f64::consts::PI.powi(2) + l * l).sqrt();
+    ((1.0 + zeta * zeta).sqrt() - zeta) / (1.0 + local_damping.max(0.0)).sqrt()
+}
+
+/// The smallest critical time step of a bond between grains `i` and `j` alone: `2√(m*/k)` for
+/// the normal and shear springs, `2√(I*/k)` for twisting and bending, s (a pair's estimate:
+/// the network's is [`bonded_network_critical_step`]).
 pub fn critical_time_step(sim: &Simulation, i: usize, j: usize, k: &BondStiffness) -> f64 {
     let p = &sim.particles;
     let (mi, mj) = (p.mass[i], p.mass[j]);
@@ -441,6 +513,7 @@ pub fn cement(sim: &mut Simulation, spec: &CementSpec) -> Result<CementReport, C
         }
         let bond = form_bond(sim, &history, c.i, c.j, g, &props, spec.restitution, cement_index);
         critical = critical.min(critical_time_step(sim, c.i, c.j, &bond.stiffness));
+        report.pair_critical_step = critical;
         report.cement_volume_deposited += bond.geometry.cement_volume;
         sum_b += g.cement_radius / c.r_eq;
         match g.geometry {
@@ -466,7 +539,9 @@ pub fn cement(sim: &mut Simulation, spec: &CementSpec) -> Result<CementReport, C
     report.porosity_with_cement = report.porosity - report.cement_volume_deposited / cell_volume;
     sim.bonds.cements.push(Cement { name: spec.name.clone(), criterion: spec.criterion });
     sim.add_bonds(bonds).map_err(CementError::Invalid)?;
-    let limit = spec.time_step_safety * critical;
+    report.network_critical_step =
+        bonded_network_critical_step(sim) * damped_step_factor(spec.restitution, sim.options.local_damping);
+    let limit = BONDED_STEP_FRACTION * report.network_critical_step;
     if sim.dt > limit {
         sim.dt = limit;
     }

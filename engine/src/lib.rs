@@ -31,6 +31,7 @@ pub mod pack;
 pub mod pair_loop;
 pub mod pair_state;
 pub mod particles;
+pub mod probe;
 pub mod schedule;
 pub mod servo;
 pub mod simulation;

@@ -15,7 +15,7 @@ use crate::schedule::BlockSchedule;
 use glam::{DMat3, DVec3};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 use std::time::{Duration, Instant};
 
 /// Wall-clock time per stage of the step, and counters.
@@ -322,6 +322,64 @@ impl Simulation {
             let carried = self.pair_history();
             self.rebuild_neighbors(carried);
         }
+        self.compute_forces(false, true);
+        Ok(())
+    }
+
+    /// A copy of this state at rest and without viscous damping, its forces recomputed: the
+    /// base of a strain probe ([`crate::probe`]). Velocities and spins are zeroed and every
+    /// pair's and bond's damping coefficient set to zero, so that the forces are the elastic
+    /// ones (with the unchanged histories) and an affine strain applied over a few force calls
+    /// meets no viscous resistance; [`restore_damping`](Self::restore_damping) undoes the
+    /// latter for a relaxation.
+    pub fn quiet_copy(&self) -> Simulation {
+        let mut s = self.clone();
+        s.restore_derived_pair_data();
+        s.particles.velocity.iter_mut().for_each(|v| *v = DVec3::ZERO);
+        s.particles.angular_velocity.iter_mut().for_each(|w| *w = DVec3::ZERO);
+        s.strain_rate = VelocityGradient::ZERO;
+        s.pair_damping.iter_mut().for_each(|d| *d = [0.0; 2]);
+        s.bonds.damping.iter_mut().for_each(|d| *d = [0.0; 2]);
+        s.compute_forces(false, true);
+        s
+    }
+
+    /// The viscous damping of `original` (the state [`quiet_copy`](Self::quiet_copy) was made
+    /// from) back on every pair and bond, matched by grain identity.
+    pub fn restore_damping(&mut self, original: &Simulation) {
+        self.restore_derived_pair_data();
+        let by_key: HashMap<crate::pair_state::PairKey, [f64; 2]> =
+            original.bonds.key.iter().copied().zip(original.bonds.damping.iter().copied()).collect();
+        for (k, d) in self.bonds.key.iter().zip(self.bonds.damping.iter_mut()) {
+            if let Some(o) = by_key.get(k) {
+                *d = *o;
+            }
+        }
+    }
+
+    /// Strain the cell by the displacement gradient `gradient` (upper triangular, the entries
+    /// of a [`VelocityGradient`] read as strains) over `substeps` force calls that advance every
+    /// history — shear springs, bond increments, sliding — while the grains follow the affine
+    /// field and do not move otherwise (no kicks); then recompute the forces at rest. The time
+    /// and step count do not advance. The affine (unrelaxed) response of [`crate::probe`].
+    pub fn strain_affinely(&mut self, gradient: &VelocityGradient, substeps: u32) -> Result<(), String> {
+        let substeps = substeps.max(1);
+        let scale = 1.0 / (substeps as f64 * self.dt);
+        let rate = VelocityGradient { diagonal: gradient.diagonal * scale, shear: gradient.shear * scale };
+        for _ in 0..substeps {
+            let mut cell = self.cell;
+            let map = cell.deform(&rate, self.dt);
+            cell.validate()?;
+            self.cell = cell;
+            self.particles.position.par_iter_mut().with_min_len(PARTICLES_PER_TASK).for_each(|x| *x = map(*x));
+            if self.neighbors.needs_rebuild(&self.cell, &self.particles.position) {
+                let carried = self.pair_history();
+                self.rebuild_neighbors(carried);
+            }
+            self.strain_rate = rate;
+            self.compute_forces(true, false);
+        }
+        self.strain_rate = VelocityGradient::ZERO;
         self.compute_forces(false, true);
         Ok(())
     }

@@ -110,5 +110,8 @@ pub fn decode(bytes: &[u8], name: &str) -> Result<Checkpoint, CheckpointError> {
     let mut c: Checkpoint = rmp_serde::from_slice(payload)
         .map_err(|e| CheckpointError::Corrupt { path: p.clone(), reason: e.to_string() })?;
     c.state.sim.restore_derived();
+    for s in &mut c.state.snapshots {
+        s.sim.restore_derived();
+    }
     Ok(c)
 }

@@ -110,6 +110,7 @@ pub struct RunSummary {
     pub fines_volume: f64,
     /// wall time of the crushing checks, s
     pub crushing_seconds: f64,
+    pub moduli: Vec<ModuliRecord>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -206,6 +207,101 @@ pub struct RunState {
     /// wall time spent in crushing checks, s
     #[serde(default)]
     pub crushing_seconds: f64,
+    /// the cement in the pack as it is now (None: uncemented), for the probes' theory
+    #[serde(default)]
+    pub pack_cement: Option<PackCement>,
+    /// states remembered by `snapshot` stages
+    #[serde(default)]
+    pub snapshots: Vec<Snapshot>,
+    /// what each probe stage measured
+    #[serde(default)]
+    pub moduli: Vec<ModuliRecord>,
+}
+
+/// The cement a pack carries: the fraction of the pore volume it was given (summed over the
+/// cement stages since the pack was uncemented) and the last cement's moduli.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PackCement {
+    pub volume_fraction: f64,
+    /// Pa
+    pub shear_modulus: f64,
+    pub poisson: f64,
+}
+
+/// A state remembered by a `snapshot` stage.
+#[derive(Clone, Serialize, Deserialize)]
+pub struct Snapshot {
+    pub name: String,
+    pub sim: Simulation,
+    pub pack_cement: Option<PackCement>,
+}
+
+/// Gassmann's fluid-saturated moduli of a probed state.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Saturated {
+    /// Pa
+    pub fluid_modulus: f64,
+    /// kg/m³
+    pub fluid_density: f64,
+    /// `K_sat = K + (1 − K/K_s)² / (φ/K_f + (1−φ)/K_s − K/K_s²)`, Pa
+    pub bulk_modulus: f64,
+    /// `G_sat = G`, Pa
+    pub shear_modulus: f64,
+    /// `ρ + φ ρ_f`, kg/m³
+    pub density: f64,
+    pub vp: f64,
+    pub vs: f64,
+}
+
+/// What a probe stage measured (`summary.json`'s `"moduli"`): relaxed DEM, affine DEM, the
+/// uniform-strain sum on the pack's own network, and the closed-form theory (contact-cement
+/// for a cemented state, Digby/Walton Hertz–Mindlin for an uncemented one). Pa, m/s, kg/m³.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModuliRecord {
+    pub stage: usize,
+    pub label: String,
+    /// cement volume over the pore volume it was deposited in (0: uncemented)
+    pub cement_fraction: f64,
+    /// measured pressure of the probed state, Pa
+    pub pressure: f64,
+    pub porosity: f64,
+    pub coordination: f64,
+    pub bonds: usize,
+    /// dry bulk density Σm/V (grains; the cement's mass is not counted), kg/m³
+    pub density: f64,
+    /// relaxed DEM (null when the probe does not relax)
+    pub bulk_modulus: Option<f64>,
+    pub shear_modulus: Option<f64>,
+    pub vp: Option<f64>,
+    pub vs: Option<f64>,
+    pub bulk_modulus_affine: f64,
+    pub shear_modulus_affine: f64,
+    pub vp_affine: f64,
+    pub vs_affine: f64,
+    pub bulk_modulus_uniform_strain: f64,
+    pub shear_modulus_uniform_strain: f64,
+    pub bulk_modulus_theory: f64,
+    pub shear_modulus_theory: f64,
+    /// "contact_cement" or "digby_walton"
+    pub theory: String,
+    /// the theory's inputs: coordination, porosity, pressure or α = b/R, Λn, Λt
+    pub theory_inputs: serde_json::Value,
+    /// largest |affine/uniform-strain − 1| of K and G: the consistency check
+    pub affine_vs_uniform_strain: f64,
+    /// the increment's nonlinearity (affine K at ε/4 over K at ε, minus 1)
+    pub linearity: f64,
+    pub strain: f64,
+    /// every relaxation reached its unbalanced-force limit
+    pub relaxed_converged: bool,
+    /// steps of the longest relaxation
+    pub relax_steps_max: u64,
+    /// largest asymmetry of the +ε and −ε relaxed responses (sliding, nonlinearity)
+    pub sign_asymmetry: f64,
+    /// bonds that broke in the probes (the state is restored after them)
+    pub bonds_broken_in_probes: usize,
+    pub saturated: Option<Saturated>,
+    /// every mode's stress response per unit strain (Voigt columns of the stiffness)
+    pub modes: Vec<engine::probe::ModeResponse>,
 }
 
 /// The elastic-energy jump of one crushing check.
@@ -414,6 +510,9 @@ pub fn initial_state(scene: &Scene) -> Result<RunState, RunError> {
         crush_energy: Vec::new(),
         initial_grains: 0,
         crushing_seconds: 0.0,
+        pack_cement: None,
+        snapshots: Vec::new(),
+        moduli: Vec::new(),
     })
     .map(|mut s| {
         s.initial_grains = s.sim.particles.len();
@@ -545,8 +644,59 @@ fn drive(
             ctx.save(state, &name)?;
             continue;
         }
+        match &scene.stages[state.stage] {
+            Stage::Probe(p) => {
+                let started = Instant::now();
+                let record = probe_stage(&ctx, state, p, observer)?;
+                state.moduli.push(record);
+                state.stage_timers.push(StageTimer {
+                    stage: state.stage + 1,
+                    wall_seconds: started.elapsed().as_secs_f64(),
+                    ..Default::default()
+                });
+                state.stage += 1;
+                ctx.save(state, CHECKPOINT_FILE)?;
+                continue;
+            }
+            Stage::Snapshot(n) => {
+                state.snapshots.retain(|s| s.name != n.name);
+                state.snapshots.push(Snapshot {
+                    name: n.name.clone(),
+                    sim: state.sim.clone(),
+                    pack_cement: state.pack_cement,
+                });
+                state.stage += 1;
+                continue;
+            }
+            Stage::Restore(n) => {
+                let snap = state.snapshots.iter().find(|s| s.name == n.name).ok_or_else(|| {
+                    RunError::Scene(SceneError::Key {
+                        key: format!("stage[{}].name", state.stage + 1),
+                        message: format!("no snapshot named \"{}\"", n.name),
+                    })
+                })?;
+                state.sim = snap.sim.clone();
+                state.pack_cement = snap.pack_cement;
+                observer.note(&format!(
+                    "stage {} (restore): back to the state of snapshot \"{}\" (step {})",
+                    state.stage + 1,
+                    n.name,
+                    state.sim.step_count
+                ));
+                state.stage += 1;
+                ctx.save(state, CHECKPOINT_FILE)?;
+                continue;
+            }
+            _ => {}
+        }
         if let Stage::Cement(c) = &scene.stages[state.stage] {
             let record = cement_stage(&ctx, state, c, observer)?;
+            let previous = state.pack_cement.map_or(0.0, |p| p.volume_fraction);
+            state.pack_cement = Some(PackCement {
+                volume_fraction: previous + c.volume_fraction,
+                shear_modulus: c.shear_modulus,
+                poisson: c.poisson,
+            });
             state.cementation.push(record);
             state.stage += 1;
             ctx.save(state, CHECKPOINT_FILE)?;
@@ -590,7 +740,170 @@ fn drive(
         crush_energy: state.crush_energy.clone(),
         fines_volume: sim.fines_volume,
         crushing_seconds: state.crushing_seconds,
+        moduli: state.moduli.clone(),
     })
+}
+
+/// A probe stage: the moduli of the current state (left as it was), with the theory.
+fn probe_stage(
+    ctx: &Context,
+    state: &mut RunState,
+    p: &crate::stage::ProbeStage,
+    observer: &mut dyn Observer,
+) -> Result<ModuliRecord, RunError> {
+    use engine::probe::{velocities, ProbeSettings, RelaxSettings, StrainMode};
+    let scene = ctx.scene;
+    let number = state.stage + 1;
+    let mut modes = Vec::new();
+    if p.isotropic {
+        modes.push(StrainMode::Isotropic);
+    }
+    if p.axial {
+        modes.extend((0..3).map(StrainMode::Axial));
+    }
+    if p.shear {
+        modes.extend((0..3).map(StrainMode::Shear));
+    }
+    let settings = ProbeSettings {
+        strain: p.strain,
+        modes,
+        affine_substeps: 10,
+        relax: p.relax.then(|| RelaxSettings {
+            unbalanced_force: p.unbalanced_force,
+            max_steps: p.max_steps.unwrap_or(scene.loading.max_steps_per_stage),
+            check_interval: scene.loading.check_interval,
+        }),
+    };
+    let sim = &state.sim;
+    let result = engine::probe::probe(sim, &settings, &mut |_, _| {})
+        .map_err(|e| RunError::Unstable(format!("stage {number} (probe): {e}")))?;
+    let m = sim.measures();
+    let (young, nu, g) = scene.elastic()?;
+    let grain = contact_laws::Elastic::new(g, nu);
+    let n = sim.particles.len().max(1) as f64;
+    let intact = sim.bonds.intact();
+    let (theory, (k_theory, g_theory), theory_inputs) = match state.pack_cement {
+        Some(c) if intact > 0 => {
+            let cement = contact_laws::Elastic::new(c.shear_modulus, c.poisson);
+            let cb = 2.0 * intact as f64 / n;
+            let alphas: Vec<f64> = (0..sim.bonds.len())
+                .filter(|&b| sim.bonds.alive[b])
+                .map(|b| sim.bonds.geometry[b].cement_radius / sim.bonds.geometry[b].equivalent_radius)
+                .collect();
+            let alpha = alphas.iter().sum::<f64>() / alphas.len() as f64;
+            let (ln, lt) = contact_laws::analytic::dny94_lambdas(&grain, &cement);
+            (
+                "contact_cement",
+                contact_laws::effective_medium::contact_cement(&grain, &cement, cb, m.porosity, alpha),
+                serde_json::json!({"coordination": cb, "porosity": m.porosity, "alpha": alpha, "lambda_n": ln, "lambda_t": lt}),
+            )
+        }
+        _ => (
+            "digby_walton",
+            contact_laws::effective_medium::hertz_mindlin_pack(&grain, m.coordination, m.porosity, result.pressure),
+            serde_json::json!({"coordination": m.coordination, "porosity": m.porosity, "pressure": result.pressure}),
+        ),
+    };
+    let rho = result.density;
+    let relaxed = result.relaxed;
+    let (vp, vs) = match relaxed {
+        Some(r) => {
+            let (a, b) = velocities(r, rho);
+            (Some(a), Some(b))
+        }
+        None => (None, None),
+    };
+    let (vp_affine, vs_affine) = velocities(result.affine, rho);
+    let rel = |a: f64, b: f64| (a / b - 1.0).abs();
+    let consistency =
+        rel(result.affine.bulk, result.uniform_strain.bulk).max(rel(result.affine.shear, result.uniform_strain.shear));
+    let saturated = p.fluid.and_then(|(kf, rho_f)| {
+        let dry = relaxed?;
+        let ks = young / (3.0 * (1.0 - 2.0 * nu));
+        let phi = m.porosity;
+        let k_sat = dry.bulk + (1.0 - dry.bulk / ks).powi(2) / (phi / kf + (1.0 - phi) / ks - dry.bulk / (ks * ks));
+        let density = rho + phi * rho_f;
+        let sat = engine::probe::Moduli { bulk: k_sat, shear: dry.shear };
+        let (vp, vs) = velocities(sat, density);
+        Some(Saturated {
+            fluid_modulus: kf,
+            fluid_density: rho_f,
+            bulk_modulus: k_sat,
+            shear_modulus: dry.shear,
+            density,
+            vp,
+            vs,
+        })
+    });
+    let record = ModuliRecord {
+        stage: number,
+        label: p.label.clone(),
+        cement_fraction: state.pack_cement.map_or(0.0, |c| c.volume_fraction),
+        pressure: result.pressure,
+        porosity: m.porosity,
+        coordination: m.coordination,
+        bonds: intact,
+        density: rho,
+        bulk_modulus: relaxed.map(|r| r.bulk),
+        shear_modulus: relaxed.map(|r| r.shear),
+        vp,
+        vs,
+        bulk_modulus_affine: result.affine.bulk,
+        shear_modulus_affine: result.affine.shear,
+        vp_affine,
+        vs_affine,
+        bulk_modulus_uniform_strain: result.uniform_strain.bulk,
+        shear_modulus_uniform_strain: result.uniform_strain.shear,
+        bulk_modulus_theory: k_theory,
+        shear_modulus_theory: g_theory,
+        theory: theory.into(),
+        theory_inputs,
+        affine_vs_uniform_strain: consistency,
+        linearity: result.linearity,
+        strain: p.strain,
+        relaxed_converged: result.modes.iter().all(|m| m.converged),
+        relax_steps_max: result.modes.iter().flat_map(|m| m.relax_steps).max().unwrap_or(0),
+        sign_asymmetry: result.modes.iter().map(|m| m.sign_asymmetry).fold(0.0, f64::max),
+        bonds_broken_in_probes: result.modes.iter().map(|m| m.bonds_broken).sum(),
+        saturated,
+        modes: result.modes,
+    };
+    let gpa = |x: f64| x / 1e9;
+    let relaxed_text = match relaxed {
+        Some(r) => format!(
+            "relaxed K = {:.3} GPa, G = {:.3} GPa, Vp = {:.0} m/s, Vs = {:.0} m/s; ",
+            gpa(r.bulk),
+            gpa(r.shear),
+            vp.unwrap_or(f64::NAN),
+            vs.unwrap_or(f64::NAN)
+        ),
+        None => String::new(),
+    };
+    observer.note(&format!(
+        "stage {number} (probe \"{}\", cement {:.0}% of the pores): {relaxed_text}affine K = {:.3}, G = {:.3} GPa (uniform-strain sum {:.3}, {:.3}; {:.2e} apart); theory ({theory}) K = {:.3}, G = {:.3} GPa",
+        p.label,
+        100.0 * record.cement_fraction,
+        gpa(result.affine.bulk),
+        gpa(result.affine.shear),
+        gpa(result.uniform_strain.bulk),
+        gpa(result.uniform_strain.shear),
+        consistency,
+        gpa(k_theory),
+        gpa(g_theory),
+    ));
+    if !record.relaxed_converged && p.relax {
+        observer.note(&format!(
+            "stage {number} (probe): a relaxation stopped at max_steps before the unbalanced-force ratio reached {:e}; the relaxed moduli are approximate (raise stage[{number}].max_steps)",
+            p.unbalanced_force
+        ));
+    }
+    if record.bonds_broken_in_probes > 0 {
+        observer.note(&format!(
+            "stage {number} (probe): {} bond(s) broke under the probe strain {:e} (the state is restored; use a smaller strain)",
+            record.bonds_broken_in_probes, p.strain
+        ));
+    }
+    Ok(record)
 }
 
 /// The stage's servo, from its targets or the state at its start.
@@ -608,7 +921,9 @@ fn stage_servo(stage: &Stage, scene: &Scene, sim: &Simulation) -> Option<StressS
             Some(StressServo::stress(DVec3::new(m[0][0], m[1][1], m[2][2]), l.servo_gain, l.max_strain_rate))
         }
         Stage::Relax(_) => None,
-        Stage::Checkpoint(_) | Stage::Cement(_) => unreachable!("checkpoint and cement stages do not step"),
+        Stage::Checkpoint(_) | Stage::Cement(_) | Stage::Probe(_) | Stage::Snapshot(_) | Stage::Restore(_) => {
+            unreachable!("checkpoint, cement, probe, snapshot and restore stages do not step")
+        }
         Stage::Strain(s) => {
             let m = measured();
             let lateral_axes: Vec<usize> = (0..3).filter(|k| *k != s.axis).collect();

@@ -7,6 +7,9 @@
 //! | `relax` | `hold = "stress" \| "strain"` | hold the stress at the start of the stage (servo) or the cell fixed until equilibrium |
 //! | `checkpoint` | `file` (default `stage_N.ckpt`) | write a checkpoint of the run to `DIR/file` |
 //! | `cement` | cement moduli (`bulk_modulus` + `shear_modulus`, …), `volume_fraction`, `strength = { criterion = …, … }`, `strength_source`, `distribution`, `fidelity`, `table_resolution` | deposit cement on the current contacts and narrow gaps: they become bonds (`engine::cementation`) |
+//! | `probe` | `strain` (default 1e-5), `modes` (default `["isotropic", "axial", "shear"]`), `relax` (default true), `unbalanced_force` (default 1e-5), `max_steps`, `fluid_modulus` + `fluid_density` (Gassmann, optional), `label` | measure K, G, Vp, Vs of the current state by small strains of both signs, affine and relaxed, with the uniform-strain sum and the closed-form theory; the state is left as it was (`engine::probe`) |
+//! | `snapshot` | `name` (default `"snapshot"`) | remember the current state |
+//! | `restore` | `name` (default `"snapshot"`) | go back to a remembered state (e.g. to cement the same precompacted pack with another cement volume) |
 //!
 //! `compact` and `relax` stages take optional `unbalanced_force`, `pressure_tolerance` and
 //! `max_steps` overriding the scene's `[loading]` settings. Pressures and stresses are Pa
@@ -76,6 +79,32 @@ pub struct CheckpointStage {
     pub file: Option<String>,
 }
 
+/// A strain probe of the current state (see `engine::probe`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProbeStage {
+    /// label in outputs (default "probe N")
+    pub label: String,
+    /// strain magnitude of each increment
+    pub strain: f64,
+    pub isotropic: bool,
+    pub axial: bool,
+    pub shear: bool,
+    /// also the relaxed moduli
+    pub relax: bool,
+    /// the relaxations' equilibrium: unbalanced-force ratio limit
+    pub unbalanced_force: f64,
+    /// steps per relaxation (None: the scene's `loading.max_steps_per_stage`)
+    pub max_steps: Option<u64>,
+    /// Gassmann saturation: pore-fluid bulk modulus (Pa) and density (kg/m³)
+    pub fluid: Option<(f64, f64)>,
+}
+
+/// Remember (`snapshot`) or go back to (`restore`) a state by name.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NamedState {
+    pub name: String,
+}
+
 /// Cement deposited at this moment (see `engine::cementation`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CementStage {
@@ -103,10 +132,13 @@ pub enum Stage {
     Relax(Relax),
     Checkpoint(CheckpointStage),
     Cement(CementStage),
+    Probe(ProbeStage),
+    Snapshot(NamedState),
+    Restore(NamedState),
 }
 
 /// Every kind, as written in scene files.
-pub const KINDS: [&str; 5] = ["compact", "strain", "relax", "checkpoint", "cement"];
+pub const KINDS: [&str; 8] = ["compact", "strain", "relax", "checkpoint", "cement", "probe", "snapshot", "restore"];
 
 impl Stage {
     /// A hydrostatic compact stage at `pressure` (Pa) with the scene's equilibrium settings.
@@ -121,6 +153,9 @@ impl Stage {
             Stage::Relax(_) => "relax",
             Stage::Checkpoint(_) => "checkpoint",
             Stage::Cement(_) => "cement",
+            Stage::Probe(_) => "probe",
+            Stage::Snapshot(_) => "snapshot",
+            Stage::Restore(_) => "restore",
         }
     }
 
@@ -313,10 +348,82 @@ fn parse_stage(index: usize, table: &toml::Table) -> Result<Stage, SceneError> {
             Stage::Checkpoint(CheckpointStage { file })
         }
         "cement" => Stage::Cement(parse_cement(&mut f)?),
+        "probe" => Stage::Probe(parse_probe(&mut f)?),
+        "snapshot" | "restore" => {
+            let name = f.word("name", &[])?.unwrap_or_else(|| "snapshot".into());
+            if name.is_empty() {
+                return Err(range(&f.key("name"), "\"\"", "a non-empty name"));
+            }
+            if kind == "snapshot" {
+                Stage::Snapshot(NamedState { name })
+            } else {
+                Stage::Restore(NamedState { name })
+            }
+        }
         _ => unreachable!("checked above"),
     };
     f.finish(&kind)?;
     Ok(stage)
+}
+
+fn parse_probe(f: &mut Fields) -> Result<ProbeStage, SceneError> {
+    let label = f.word("label", &[])?.unwrap_or_else(|| format!("probe {}", f.index));
+    let strain = f.positive("strain", Dimension::Dimensionless)?.unwrap_or(1e-5);
+    if strain >= 1e-2 {
+        return Err(range(
+            &f.key("strain"),
+            strain,
+            "0 < strain < 0.01 (a probe is a small increment; 1e-5 is typical)",
+        ));
+    }
+    let valid = ["isotropic", "axial", "shear"];
+    let modes: Vec<String> = match f.get("modes") {
+        None => valid.iter().map(|s| s.to_string()).collect(),
+        Some(toml::Value::Array(a)) if !a.is_empty() => {
+            let mut out = Vec::new();
+            for v in a {
+                match v.as_str() {
+                    Some(m) if valid.contains(&m) => out.push(m.to_string()),
+                    _ => return Err(range(&f.key("modes"), v, &format!("a list of {}", quoted(&valid)))),
+                }
+            }
+            out
+        }
+        Some(v) => return Err(range(&f.key("modes"), v, &format!("a non-empty list of {}", quoted(&valid)))),
+    };
+    let has = |m: &str| modes.iter().any(|x| x == m);
+    let (isotropic, axial, shear) = (has("isotropic"), has("axial"), has("shear"));
+    if !isotropic && !axial {
+        return Err(key_error(&f.key("modes"), "the bulk modulus needs \"isotropic\" or \"axial\""));
+    }
+    if !shear && !axial {
+        return Err(key_error(&f.key("modes"), "the shear modulus needs \"shear\" or \"axial\""));
+    }
+    let relax = match f.get("relax") {
+        None => true,
+        Some(toml::Value::Boolean(b)) => *b,
+        Some(v) => return Err(range(&f.key("relax"), v, "true or false")),
+    };
+    let unbalanced_force = f.positive("unbalanced_force", Dimension::Dimensionless)?.unwrap_or(1e-5);
+    let max_steps = f.count("max_steps")?;
+    let fluid =
+        match (f.positive("fluid_modulus", Dimension::Pressure)?, f.positive("fluid_density", Dimension::Density)?) {
+            (Some(k), Some(rho)) => Some((k, rho)),
+            (None, None) => None,
+            (Some(_), None) => {
+                return Err(key_error(
+                    &f.key("fluid_density"),
+                    "missing: Gassmann needs the fluid's density too (kg/m³)",
+                ))
+            }
+            (None, Some(_)) => {
+                return Err(key_error(
+                    &f.key("fluid_modulus"),
+                    "missing: Gassmann needs the fluid's bulk modulus too (Pa)",
+                ))
+            }
+        };
+    Ok(ProbeStage { label, strain, isotropic, axial, shear, relax, unbalanced_force, max_steps, fluid })
 }
 
 fn parse_cement(f: &mut Fields) -> Result<CementStage, SceneError> {
@@ -450,11 +557,26 @@ pub(crate) fn parse_stages(tables: &[toml::Table]) -> Result<Vec<Stage>, SceneEr
 /// random loose pack (which carries no stress).
 pub(crate) fn check_order(stages: &[Stage], starts_from_file: bool) -> Result<(), SceneError> {
     let mut confined = starts_from_file;
+    let mut snapshots: Vec<&str> = Vec::new();
     for (i, s) in stages.iter().enumerate() {
+        match s {
+            Stage::Snapshot(n) => snapshots.push(&n.name),
+            Stage::Restore(n) if !snapshots.contains(&n.name.as_str()) => {
+                return Err(key_error(
+                    &format!("stage[{}].name", i + 1),
+                    format!(
+                        "no earlier snapshot stage named \"{}\" (snapshots so far: {})",
+                        n.name,
+                        quoted(&snapshots)
+                    ),
+                ))
+            }
+            _ => {}
+        }
         let needs = match s {
             Stage::Relax(r) => r.hold == Hold::Stress,
             Stage::Strain(s) => s.lateral == Lateral::Triaxial && s.lateral_stress.is_none(),
-            Stage::Cement(_) => true,
+            Stage::Cement(_) | Stage::Probe(_) => true,
             _ => false,
         };
         if needs && !confined {
@@ -462,6 +584,7 @@ pub(crate) fn check_order(stages: &[Stage], starts_from_file: bool) -> Result<()
                 &format!("stage[{}].kind", i + 1),
                 match s {
                     Stage::Cement(_) => "a cement stage needs a compacted pack (its contacts become bonds): put a compact stage before it".into(),
+                    Stage::Probe(_) => "a probe stage needs a compacted pack (a loose pack has no moduli): put a compact stage before it".into(),
                     _ => format!(
                         "a \"{}\" stage that holds the current stress cannot run before the pack carries any: put a compact stage before it",
                         s.kind()

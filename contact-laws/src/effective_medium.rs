@@ -1,0 +1,82 @@
+//! Closed-form effective-medium moduli of random packs of identical spheres — the theory the
+//! engine's probed moduli are compared with (`engine::probe`).
+//!
+//! Both follow from the uniform-strain (Voigt) average over an isotropic contact network of
+//! coordination `C` and porosity `φ`: `K = C(1−φ) k_n / (6πR)`,
+//! `G = C(1−φ) (k_n + 1.5 k_t) / (10πR)` for contact stiffnesses `k_n`, `k_t` (two grains in
+//! series), e.g. Mavko, Mukerji & Dvorkin, *The Rock Physics Handbook*, §5.4.
+
+use crate::analytic::dny94_fits;
+use crate::params::Elastic;
+use std::f64::consts::PI;
+
+/// Hertz–Mindlin (Digby 1981 without initial bonding, = Walton 1987 no-slip) moduli of a dry
+/// pack under hydrostatic pressure `pressure` (Pa): the mean contact force
+/// `F = 4πR²P/(C(1−φ))` on Hertz contacts, `k_n = 2Ga/(1−ν)`, `k_t = 4Ga/(2−ν)`:
+/// `K = [C²(1−φ)²G²P / (18π²(1−ν)²)]^{1/3}`,
+/// `G = (5−4ν)/(5(2−ν)) · [3C²(1−φ)²G²P / (2π²(1−ν)²)]^{1/3}`. Returns `(K, G)`, Pa.
+pub fn hertz_mindlin_pack(grain: &Elastic, coordination: f64, porosity: f64, pressure: f64) -> (f64, f64) {
+    let (g, nu) = (grain.shear_modulus, grain.poisson);
+    let c2 = (coordination * (1.0 - porosity)).powi(2);
+    let k = (c2 * g * g * pressure / (18.0 * PI * PI * (1.0 - nu).powi(2))).cbrt();
+    let shear = (5.0 - 4.0 * nu) / (5.0 * (2.0 - nu))
+        * (3.0 * c2 * g * g * pressure / (2.0 * PI * PI * (1.0 - nu).powi(2))).cbrt();
+    (k, shear)
+}
+
+/// The contact-cement model (Dvorkin, Nur & Yin 1994; Dvorkin & Nur 1996): identical spheres
+/// of porosity `porosity` (before cementation) and coordination `coordination`, cement
+/// radius `alpha = b/R` at every contact:
+/// `K = C(1−φ) M_c S_n / 6`, `G = 3K/5 + 3C(1−φ) G_c S_t / 20`, `M_c = K_c + 4G_c/3`, with the
+/// fitted `S_n`, `S_t` of [`dny94_fits`] (valid for `0.1 ≤ Λ ≤ 1`). Returns `(K, G)`, Pa.
+pub fn contact_cement(grain: &Elastic, cement: &Elastic, coordination: f64, porosity: f64, alpha: f64) -> (f64, f64) {
+    let (sn, st) = dny94_fits(grain, cement, alpha);
+    let (gc, nuc) = (cement.shear_modulus, cement.poisson);
+    let mc = 2.0 * gc * (1.0 - nuc) / (1.0 - 2.0 * nuc);
+    let n = coordination * (1.0 - porosity);
+    let k = n * mc * sn / 6.0;
+    (k, 0.6 * k + 3.0 * n * gc * st / 20.0)
+}
+
+/// Cement radius ratio `α = b/R` of the contact-cement scheme (cement at the contacts) for a
+/// cement volume fraction `cement_fraction` of the pore space of a pack of porosity `porosity`:
+/// `α = 2[(φ0 − φ)/(3C(1−φ0))]^{1/4}`, `φ0 − φ = cement_fraction·φ0`.
+pub fn contact_cement_alpha(porosity: f64, coordination: f64, cement_fraction: f64) -> f64 {
+    2.0 * (cement_fraction * porosity / (3.0 * coordination * (1.0 - porosity))).powf(0.25)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::analytic::hertz_contact_radius;
+
+    /// Walton's closed form is the uniform-strain sum over Hertz–Mindlin contacts carrying the
+    /// mean force of the pressure: K = C(1−φ)k_n/(6πR), G = C(1−φ)(k_n + 1.5k_t)/(10πR).
+    #[test]
+    fn hertz_mindlin_pack_is_the_uniform_strain_sum_of_hertz_contacts() {
+        let grain = Elastic::glass();
+        let (g, nu) = (grain.shear_modulus, grain.poisson);
+        for (c, phi, p, r) in [(6.0, 0.36, 20e6, 1e-4), (8.0, 0.4, 1e6, 3e-3), (4.5, 0.42, 100e6, 2e-4)] {
+            let force = 4.0 * PI * r * r * p / (c * (1.0 - phi));
+            let a = hertz_contact_radius(&grain, r, force);
+            let (kn, kt) = (2.0 * g * a / (1.0 - nu), 4.0 * g * a / (2.0 - nu));
+            let (k, shear) = hertz_mindlin_pack(&grain, c, phi, p);
+            assert!((k / (c * (1.0 - phi) * kn / (6.0 * PI * r)) - 1.0).abs() < 1e-12);
+            assert!((shear / (c * (1.0 - phi) * (kn + 1.5 * kt) / (10.0 * PI * r)) - 1.0).abs() < 1e-12);
+        }
+    }
+
+    /// The cement model's K is the uniform-strain sum of contacts of normal stiffness
+    /// `π M_c R S_n` (the definition of S_n); α of the scheme grows as the fourth root.
+    #[test]
+    fn contact_cement_is_linear_in_the_network_and_alpha_a_fourth_root() {
+        let (grain, cement) = (Elastic::glass(), Elastic::epoxy());
+        let (k1, g1) = contact_cement(&grain, &cement, 6.0, 0.36, 0.3);
+        let (k2, g2) = contact_cement(&grain, &cement, 12.0, 0.36, 0.3);
+        assert!((k2 / k1 - 2.0).abs() < 1e-12 && (g2 / g1 - 2.0).abs() < 1e-12);
+        let a1 = contact_cement_alpha(0.36, 6.0, 0.1);
+        assert!((contact_cement_alpha(0.36, 6.0, 1.6) / a1 - 2.0).abs() < 1e-12);
+        // 10% of the pore space at C = 6, φ = 0.36: α ≈ 0.43
+        assert!((a1 - 2.0 * (0.036f64 / (18.0 * 0.64)).powf(0.25)).abs() < 1e-15);
+    }
+}

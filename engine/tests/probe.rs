@@ -1,0 +1,105 @@
+//! Strain probes against the closed-form stiffness of a simple cubic lattice of Hertz–Mindlin
+//! spheres: every grain a centre of symmetry, so the analytic uniform-strain answer is exact
+//! and relaxation can only turn the grains (which leaves the symmetric stress unchanged).
+//!
+//! Lattice spacing `d = 2R − δ`, one contact per axis and grain, cell volume `d³` per grain:
+//! `C11 = k_n/d`, `C12 = P`, `C66 = k_t/(2d) − P` (P = F_n/d², `k_n = 2E*a`, `k_t = 8G*a`,
+//! `a = √(Rδ/2)`), so `K = (k_n/d + 2P)/3`, `G = (k_n/d + 1.5 k_t/d − 4P)/5`.
+
+use engine::contact::HertzMindlin;
+use engine::probe::{probe, ProbeSettings, RelaxSettings, StrainMode};
+use engine::{Pack, PeriodicCell, Simulation};
+use glam::DVec3;
+
+const R: f64 = 1e-4;
+const RHO: f64 = 2480.0;
+
+fn lattice(n: usize, overlap: f64) -> (Simulation, HertzMindlin) {
+    let law = HertzMindlin::new(66.9e9, 0.2766, 0.5, 0.5);
+    let d = 2.0 * R - overlap;
+    let mut positions = Vec::new();
+    for i in 0..n {
+        for j in 0..n {
+            for k in 0..n {
+                positions.push(DVec3::new(i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5) * d);
+            }
+        }
+    }
+    let pack = Pack {
+        cell: PeriodicCell::new(DVec3::ZERO, DVec3::splat(n as f64 * d)),
+        ids: (1..=positions.len() as u64).collect(),
+        radii: vec![R; positions.len()],
+        positions,
+    };
+    let mut sim = Simulation::new(&pack, RHO, law, 2e-9, 0.2 * R);
+    sim.options.local_damping = 0.7;
+    (sim, law)
+}
+
+fn closed_form(law: &HertzMindlin, overlap: f64) -> (f64, f64, f64, f64) {
+    let d = 2.0 * R - overlap;
+    let a = (0.5 * R * overlap).sqrt();
+    let (kn, kt) = (2.0 * law.e_eff * a, 8.0 * law.g_eff * a);
+    let p = 4.0 / 3.0 * law.e_eff * a * overlap / (d * d);
+    (kn / d, p, kt / (2.0 * d) - p, p)
+}
+
+fn settings(relax: bool) -> ProbeSettings {
+    ProbeSettings {
+        strain: 1e-6,
+        modes: StrainMode::ALL.to_vec(),
+        affine_substeps: 10,
+        relax: relax.then_some(RelaxSettings { unbalanced_force: 1e-7, max_steps: 200_000, check_interval: 50 }),
+    }
+}
+
+#[test]
+fn a_cubic_lattice_has_the_closed_form_stiffness_affine_uniform_and_relaxed() {
+    let overlap = 2e-6;
+    let (sim, law) = lattice(4, overlap);
+    let (c11, c12, c66, p) = closed_form(&law, overlap);
+    assert!((sim.pressure() - p).abs() < 1e-9 * p, "lattice pressure {} vs {p}", sim.pressure());
+    let r = probe(&sim, &settings(true), &mut |_, _| {}).unwrap();
+    let close = |x: f64, y: f64, tol: f64, what: &str| {
+        assert!((x - y).abs() <= tol * y.abs(), "{what}: {x:e} vs closed form {y:e}");
+    };
+    for m in &r.modes {
+        let columns = [("affine", m.affine), ("uniform strain", m.uniform_strain), ("relaxed", m.relaxed.unwrap())];
+        for (what, c) in columns {
+            match m.mode {
+                StrainMode::Axial(k) => {
+                    for i in 0..3 {
+                        let want = if i == k { c11 } else { c12 };
+                        close(c[i], want, 1e-4, &format!("{what} {} C{}{}", m.mode.name(), i + 1, k + 1));
+                    }
+                }
+                StrainMode::Shear(k) => close(c[3 + k], c66, 1e-4, &format!("{what} {}", m.mode.name())),
+                StrainMode::Isotropic => close(c[0], c11 + 2.0 * c12, 1e-4, &format!("{what} isotropic")),
+            }
+        }
+        assert!(m.converged);
+    }
+    let k = (c11 + 2.0 * c12) / 3.0;
+    let g = (3.0 * c11 - 3.0 * c12 + 9.0 * c66) / 15.0;
+    for (what, m) in [("affine", r.affine), ("uniform strain", r.uniform_strain), ("relaxed", r.relaxed.unwrap())] {
+        close(m.bulk, k, 1e-4, &format!("{what} K"));
+        close(m.shear, g, 1e-4, &format!("{what} G"));
+    }
+    assert!(r.linearity.abs() < 1e-4, "linearity {}", r.linearity);
+    // the probe leaves the state as it was
+    assert_eq!(sim.pressure(), lattice(4, overlap).0.pressure());
+}
+
+/// The response is linear in the increment: the moduli at strains 1e-7 and 1e-5 agree to the
+/// nonlinearity of Hertz over the increment (δ changes by 2Rε: 1e-3 of δ at 1e-5).
+#[test]
+fn probe_moduli_do_not_depend_on_the_increment_size() {
+    let (sim, _) = lattice(4, 2e-6);
+    let mut s = settings(false);
+    s.strain = 1e-7;
+    let small = probe(&sim, &s, &mut |_, _| {}).unwrap();
+    s.strain = 1e-5;
+    let large = probe(&sim, &s, &mut |_, _| {}).unwrap();
+    assert!((small.affine.bulk / large.affine.bulk - 1.0).abs() < 1e-4);
+    assert!((small.affine.shear / large.affine.shear - 1.0).abs() < 1e-4);
+}
