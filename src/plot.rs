@@ -297,7 +297,8 @@ pub fn plot_compaction(
 }
 
 /// The moduli figure (like the paper's Fig. 7): bulk and shear moduli (GPa) and the wave
-/// velocities (m/s) of the probed states against the cement fraction of the pore space (%):
+/// velocities (m/s) of the probed states against the cement fraction of the pore space (%)
+/// (against the pressure, MPa, when every probe has the same cement):
 /// relaxed DEM (filled circles, solid), affine DEM (open squares), the uniform-strain sum on the
 /// pack's own network (crosses) and the closed-form theory (dashed: contact-cement for cemented
 /// states, Digby/Walton for uncemented). Written atomically.
@@ -307,10 +308,14 @@ pub fn plot_moduli(records: &[scenarios::runner::ModuliRecord], title: &str, out
     }
     register_fonts();
     let mut recs: Vec<&scenarios::runner::ModuliRecord> = records.iter().collect();
-    recs.sort_by(|a, b| a.cement_fraction.total_cmp(&b.cement_fraction));
-    let x: Vec<f64> = recs.iter().map(|r| 100.0 * r.cement_fraction).collect();
+    // against cement when the probes differ in cement, else against pressure
+    let by_cement = recs.iter().any(|r| r.cement_fraction != recs[0].cement_fraction);
+    let xval = |r: &scenarios::runner::ModuliRecord| if by_cement { 100.0 * r.cement_fraction } else { r.pressure / 1e6 };
+    recs.sort_by(|a, b| xval(a).total_cmp(&xval(b)));
+    let x: Vec<f64> = recs.iter().map(|r| xval(r)).collect();
     let x1 = x.iter().cloned().fold(0.0f64, f64::max).max(1.0) * 1.08;
-    let x0 = -0.04 * x1;
+    let x0 = if by_cement { -0.04 * x1 } else { 0.0 };
+    let xdesc = if by_cement { "cement (% of the pore space)" } else { "pressure (MPa)" };
     let tmp = out.with_extension("partial.png");
     {
         let root = BitMapBackend::new(&tmp, (1500, 560)).into_drawing_area();
@@ -370,7 +375,7 @@ pub fn plot_moduli(records: &[scenarios::runner::ModuliRecord], title: &str, out
                 .build_cartesian_2d(x0..x1, 0.0..(hi * 1.12).max(1e-9))?;
             chart
                 .configure_mesh()
-                .x_desc("cement (% of the pore space)")
+                .x_desc(xdesc)
                 .y_desc(ylabel)
                 .label_style(("sans-serif", 16))
                 .draw()?;
@@ -406,7 +411,11 @@ pub fn plot_moduli(records: &[scenarios::runner::ModuliRecord], title: &str, out
                 let theory = col(3);
                 chart
                     .draw_series(DashedLineSeries::new(theory.clone(), 8, 6, color.stroke_width(2)))?
-                    .label(format!("{name} theory"))
+                    .label(if by_cement {
+                        format!("{name} theory (Digby/Walton uncemented, contact cement)")
+                    } else {
+                        format!("{name} theory (Digby/Walton)")
+                    })
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(1)));
                 chart.draw_series(theory.iter().map(|&p| TriangleMarker::new(p, 5, color.mix(0.6).filled())))?;
             }

@@ -2,12 +2,14 @@
 //! anywhere, `cemdem scenarios` lists them.
 
 /// (file name, TOML) of every shipped scene.
-pub const SCENES: [(&str, &str); 5] = [
+pub const SCENES: [(&str, &str); 7] = [
     ("hydrostatic-uncemented.toml", include_str!("../scenarios/hydrostatic-uncemented.toml")),
     ("cement-epoxy.toml", include_str!("../scenarios/cement-epoxy.toml")),
     ("crush-uncemented.toml", include_str!("../scenarios/crush-uncemented.toml")),
     ("crush-epoxy.toml", include_str!("../scenarios/crush-epoxy.toml")),
     ("crush-stiff-cement.toml", include_str!("../scenarios/crush-stiff-cement.toml")),
+    ("moduli-vs-cement.toml", include_str!("../scenarios/moduli-vs-cement.toml")),
+    ("moduli-vs-pressure.toml", include_str!("../scenarios/moduli-vs-pressure.toml")),
 ];
 
 /// The shipped scene called `name` (with or without `.toml`, or `scenarios/NAME.toml`).

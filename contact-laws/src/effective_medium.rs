@@ -38,6 +38,31 @@ pub fn contact_cement(grain: &Elastic, cement: &Elastic, coordination: f64, poro
     (k, 0.6 * k + 3.0 * n * gc * st / 20.0)
 }
 
+/// [`contact_cement`] for a network whose contacts have different cement radii `alphas`
+/// (`b/R` of each): the model is linear in the contacts, so `S_n`, `S_t` are averaged over
+/// them (not evaluated at the mean α, which overestimates: `S(α)` is concave).
+pub fn contact_cement_network(
+    grain: &Elastic,
+    cement: &Elastic,
+    coordination: f64,
+    porosity: f64,
+    alphas: &[f64],
+) -> (f64, f64) {
+    if alphas.is_empty() {
+        return (0.0, 0.0);
+    }
+    let (sn, st) = alphas.iter().fold((0.0, 0.0), |(a, b), &x| {
+        let (n, t) = dny94_fits(grain, cement, x);
+        (a + n, b + t)
+    });
+    let m = alphas.len() as f64;
+    let (gc, nuc) = (cement.shear_modulus, cement.poisson);
+    let mc = 2.0 * gc * (1.0 - nuc) / (1.0 - 2.0 * nuc);
+    let n = coordination * (1.0 - porosity);
+    let k = n * mc * (sn / m) / 6.0;
+    (k, 0.6 * k + 3.0 * n * gc * (st / m) / 20.0)
+}
+
 /// Cement radius ratio `α = b/R` of the contact-cement scheme (cement at the contacts) for a
 /// cement volume fraction `cement_fraction` of the pore space of a pack of porosity `porosity`:
 /// `α = 2[(φ0 − φ)/(3C(1−φ0))]^{1/4}`, `φ0 − φ = cement_fraction·φ0`.
@@ -74,6 +99,9 @@ mod tests {
         let (k1, g1) = contact_cement(&grain, &cement, 6.0, 0.36, 0.3);
         let (k2, g2) = contact_cement(&grain, &cement, 12.0, 0.36, 0.3);
         assert!((k2 / k1 - 2.0).abs() < 1e-12 && (g2 / g1 - 2.0).abs() < 1e-12);
+        // one α for every contact: the network form is the closed form
+        let (kn, gn) = contact_cement_network(&grain, &cement, 6.0, 0.36, &[0.3; 5]);
+        assert!((kn / k1 - 1.0).abs() < 1e-12 && (gn / g1 - 1.0).abs() < 1e-12);
         let a1 = contact_cement_alpha(0.36, 6.0, 0.1);
         assert!((contact_cement_alpha(0.36, 6.0, 1.6) / a1 - 2.0).abs() < 1e-12);
         // 10% of the pore space at C = 6, φ = 0.36: α ≈ 0.43

@@ -794,8 +794,8 @@ fn probe_stage(
             let (ln, lt) = contact_laws::analytic::dny94_lambdas(&grain, &cement);
             (
                 "contact_cement",
-                contact_laws::effective_medium::contact_cement(&grain, &cement, cb, m.porosity, alpha),
-                serde_json::json!({"coordination": cb, "porosity": m.porosity, "alpha": alpha, "lambda_n": ln, "lambda_t": lt}),
+                contact_laws::effective_medium::contact_cement_network(&grain, &cement, cb, m.porosity, &alphas),
+                serde_json::json!({"coordination": cb, "porosity": m.porosity, "mean_alpha": alpha, "lambda_n": ln, "lambda_t": lt, "fit_window": "0.1 <= lambda <= 1 (Dvorkin, Nur & Yin 1994)"}),
             )
         }
         _ => (
