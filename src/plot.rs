@@ -310,7 +310,8 @@ pub fn plot_moduli(records: &[scenarios::runner::ModuliRecord], title: &str, out
     let mut recs: Vec<&scenarios::runner::ModuliRecord> = records.iter().collect();
     // against cement when the probes differ in cement, else against pressure
     let by_cement = recs.iter().any(|r| r.cement_fraction != recs[0].cement_fraction);
-    let xval = |r: &scenarios::runner::ModuliRecord| if by_cement { 100.0 * r.cement_fraction } else { r.pressure / 1e6 };
+    let xval =
+        |r: &scenarios::runner::ModuliRecord| if by_cement { 100.0 * r.cement_fraction } else { r.pressure / 1e6 };
     recs.sort_by(|a, b| xval(a).total_cmp(&xval(b)));
     let x: Vec<f64> = recs.iter().map(|r| xval(r)).collect();
     let x1 = x.iter().cloned().fold(0.0f64, f64::max).max(1.0) * 1.08;
@@ -373,12 +374,7 @@ pub fn plot_moduli(records: &[scenarios::runner::ModuliRecord], title: &str, out
                 .x_label_area_size(50)
                 .y_label_area_size(70)
                 .build_cartesian_2d(x0..x1, 0.0..(hi * 1.12).max(1e-9))?;
-            chart
-                .configure_mesh()
-                .x_desc(xdesc)
-                .y_desc(ylabel)
-                .label_style(("sans-serif", 16))
-                .draw()?;
+            chart.configure_mesh().x_desc(xdesc).y_desc(ylabel).label_style(("sans-serif", 16)).draw()?;
             for (name, f, color) in series {
                 let col = |i: usize| -> Vec<(f64, f64)> {
                     x.iter()

@@ -156,6 +156,10 @@ pub struct ProbeResult {
     pub pressure: f64,
     /// steps the base took to come to rest at the fixed cell
     pub base_relax_steps: u64,
+    /// it reached the unbalanced-force limit (false: max_steps ran out first)
+    pub base_converged: bool,
+    /// bonds that broke while the base came to rest (none in a stable, equilibrated state)
+    pub bonds_broken_at_rest: usize,
 }
 
 /// `Vp, Vs` (m/s) of moduli `m` at density `rho`.
@@ -323,16 +327,15 @@ pub fn probe(
     // the base: the state at rest; with relaxation, first relaxed at the fixed cell to the
     // probe's equilibrium limit (a stage's equilibrium is usually looser than a probe needs)
     let mut base = state.quiet_copy();
+    let bonds_before = base.bonds.broken.len();
     let mut base_relax_steps = 0;
+    let mut base_converged = true;
+    let mut bonds_broken_at_rest = 0;
     if let Some(r) = &settings.relax {
         base.restore_damping(state);
         let (n, ok) = relax(&mut base, r)?;
-        if !ok {
-            return Err(format!(
-                "the state does not come to rest at a fixed cell within {} steps (unbalanced-force ratio limit {:e}): probe an equilibrated state, or raise max_steps",
-                r.max_steps, r.unbalanced_force
-            ));
-        }
+        base_converged = ok;
+        bonds_broken_at_rest = base.bonds.broken.len() - bonds_before;
         base_relax_steps = n;
         base = base.quiet_copy();
     }
@@ -414,5 +417,7 @@ pub fn probe(
         stress: crate::measures::mat_to_array(stress0),
         pressure: (stress0.x_axis.x + stress0.y_axis.y + stress0.z_axis.z) / 3.0,
         base_relax_steps,
+        base_converged,
+        bonds_broken_at_rest,
     })
 }

@@ -297,7 +297,8 @@ pub struct ModuliRecord {
     pub relax_steps_max: u64,
     /// largest asymmetry of the +ε and −ε relaxed responses (sliding, nonlinearity)
     pub sign_asymmetry: f64,
-    /// bonds that broke in the probes (the state is restored after them)
+    /// bonds that broke in the probes, the base's coming to rest included (the state is
+    /// restored after them)
     pub bonds_broken_in_probes: usize,
     pub saturated: Option<Saturated>,
     /// every mode's stress response per unit strain (Voigt columns of the stiffness)
@@ -861,10 +862,11 @@ fn probe_stage(
         affine_vs_uniform_strain: consistency,
         linearity: result.linearity,
         strain: p.strain,
-        relaxed_converged: result.modes.iter().all(|m| m.converged),
+        relaxed_converged: result.base_converged && result.modes.iter().all(|m| m.converged),
         relax_steps_max: result.modes.iter().flat_map(|m| m.relax_steps).max().unwrap_or(0),
         sign_asymmetry: result.modes.iter().map(|m| m.sign_asymmetry).fold(0.0, f64::max),
-        bonds_broken_in_probes: result.modes.iter().map(|m| m.bonds_broken).sum(),
+        bonds_broken_in_probes: result.bonds_broken_at_rest
+            + result.modes.iter().map(|m| m.bonds_broken).sum::<usize>(),
         saturated,
         modes: result.modes,
     };
