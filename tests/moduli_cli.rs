@@ -1,0 +1,87 @@
+//! The moduli scene through the CLI: `summary.json` has the `"moduli"` entries with the keys
+//! the issue names, the figure is written, and the probes are bit-identical for 1 and 2 threads
+//! and across a restart from a checkpoint taken between probes (which carries the snapshot).
+
+use std::path::Path;
+
+mod common;
+use common::{cemdem, root, tmpdir};
+
+const KEYS: [&str; 11] = [
+    "cement_fraction",
+    "bulk_modulus",
+    "shear_modulus",
+    "vp",
+    "vs",
+    "bulk_modulus_affine",
+    "shear_modulus_affine",
+    "bulk_modulus_uniform_strain",
+    "shear_modulus_uniform_strain",
+    "bulk_modulus_theory",
+    "shear_modulus_theory",
+];
+
+/// The shipped scene with a checkpoint stage before the last restore (after the 25% probe).
+fn scene(dir: &Path) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(root().join("scenarios/moduli-vs-cement.toml")).unwrap();
+    let at = text.rfind("[[stage]]\nkind = \"restore\"").unwrap();
+    let text = format!("{}[[stage]]\nkind = \"checkpoint\"\nfile = \"mid.ckpt\"\n\n{}", &text[..at], &text[at..]);
+    let path = dir.join("moduli.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn run(scene: &Path, out: &Path, threads: usize, extra: &[&str]) -> std::process::Output {
+    cemdem()
+        .env("CEMDEM_TABLE_DIR", root().join("target/tables"))
+        .arg("run")
+        .arg(scene)
+        .arg("--out")
+        .arg(out)
+        .args(["--particles", "300", "--threads", &threads.to_string(), "--quiet"])
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+fn moduli(dir: &Path) -> Vec<serde_json::Value> {
+    let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    doc["moduli"].as_array().unwrap().clone()
+}
+
+/// The fields that must repeat bit for bit (not the wall time).
+fn physics(m: &[serde_json::Value]) -> Vec<String> {
+    m.iter().map(|r| KEYS.iter().map(|k| r[*k].to_string()).collect::<Vec<_>>().join(",")).collect()
+}
+
+#[test]
+fn moduli_vs_cement_writes_the_moduli_and_repeats_for_threads_and_a_restart() {
+    let dir = tmpdir("moduli");
+    let (one, two) = (dir.join("one"), dir.join("two"));
+    let scene = scene(&dir);
+    for (out, t) in [(&one, 1), (&two, 2)] {
+        let o = run(&scene, out, t, &[]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let m = moduli(&one);
+    assert_eq!(m.len(), 4);
+    let fractions: Vec<f64> = m.iter().map(|r| r["cement_fraction"].as_f64().unwrap()).collect();
+    assert_eq!(fractions, [0.0, 0.1, 0.25, 0.5]);
+    for r in &m {
+        for k in KEYS {
+            assert!(r[k].as_f64().is_some_and(|x| x.is_finite() && x >= 0.0), "{k}: {}", r[k]);
+        }
+    }
+    // more cement, stiffer pack
+    let k: Vec<f64> = m.iter().map(|r| r["bulk_modulus"].as_f64().unwrap()).collect();
+    assert!(k.windows(2).all(|w| w[1] > w[0]), "{k:?}");
+    assert!(one.join("moduli_vs_cement.png").metadata().unwrap().len() > 10_000);
+    assert_eq!(physics(&m), physics(&moduli(&two)));
+    // restart from the checkpoint written after the 25% probe: the 50% probe repeats
+    let c = scenarios::checkpoint::read(&one.join("mid.ckpt")).unwrap();
+    assert_eq!((c.state.moduli.len(), c.state.snapshots.len()), (3, 1));
+    let again = dir.join("again");
+    let o = run(&scene, &again, 2, &["--restart", one.join("mid.ckpt").to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(physics(&m), physics(&moduli(&again)));
+}
