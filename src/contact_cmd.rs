@@ -69,6 +69,45 @@ fn flag_of(p: Parameter) -> &'static str {
     }
 }
 
+/// The contact geometry of the `--grain-radius`, `--cement-radius`, `--contact-radius` and
+/// `--gap` flags (SI), checked the same way for every command that takes them (`contact`,
+/// `contact-plot`, `table query`): each finite, R > 0, 0 < b, 0 ≤ a < b, 0 ≤ h0 < R, not both
+/// a and h0 > 0; a = h0 = 0 is a point contact. The contact laws' own ranges
+/// (`CementedContact::validate`) are checked by the caller with the elastic constants.
+pub fn geometry_from_flags(
+    grain_radius: f64,
+    cement_radius: f64,
+    contact_radius: Option<f64>,
+    gap: Option<f64>,
+) -> Result<Geometry, anyhow::Error> {
+    let bad = |flag: &str, v: f64, range: &str| -> anyhow::Error {
+        InputError(format!("{flag} = {v}: out of range; valid: {range}")).into()
+    };
+    if !(grain_radius.is_finite() && grain_radius > 0.0) {
+        return Err(bad("--grain-radius", grain_radius, "finite and > 0 m"));
+    }
+    if !(cement_radius.is_finite() && cement_radius > 0.0) {
+        return Err(bad("--cement-radius", cement_radius, "finite and > 0 m"));
+    }
+    let (a, h0) = (contact_radius.unwrap_or(0.0), gap.unwrap_or(0.0));
+    if !(a.is_finite() && a >= 0.0 && a < cement_radius) {
+        return Err(bad("--contact-radius", a, &format!("finite, 0 ≤ a < cement radius = {cement_radius} m")));
+    }
+    if !(h0.is_finite() && h0 >= 0.0 && h0 < grain_radius) {
+        return Err(bad("--gap", h0, &format!("finite, 0 ≤ h0 < grain radius = {grain_radius} m")));
+    }
+    if a > 0.0 && h0 > 0.0 {
+        return Err(InputError("--contact-radius and --gap exclude each other".into()).into());
+    }
+    Ok(if a > 0.0 {
+        Geometry::Precompacted { contact_radius: a }
+    } else if h0 > 0.0 {
+        Geometry::Separated { half_gap: h0 }
+    } else {
+        Geometry::PointContact
+    })
+}
+
 /// Map a library error to an input error naming the flag.
 pub fn input_error(e: ContactError) -> anyhow::Error {
     match e {
@@ -96,35 +135,14 @@ impl ContactArgs {
         let nuc = q("--cement-poisson", &self.cement_poisson, Dimension::Dimensionless)?;
         let b = q("--cement-radius", &self.cement_radius, Dimension::Length)?;
         let a = match &self.contact_radius {
-            Some(t) => q("--contact-radius", t, Dimension::Length)?,
-            None => 0.0,
+            Some(t) => Some(q("--contact-radius", t, Dimension::Length)?),
+            None => None,
         };
         let h0 = match &self.gap {
-            Some(t) => q("--gap", t, Dimension::Length)?,
-            None => 0.0,
+            Some(t) => Some(q("--gap", t, Dimension::Length)?),
+            None => None,
         };
-        let bad = |flag: &str, v: f64, range: &str| -> anyhow::Error {
-            InputError(format!("{flag} = {v}: out of range; valid: {range}")).into()
-        };
-        if !(a.is_finite() && a >= 0.0) {
-            return Err(bad("--contact-radius", a, "finite, 0 ≤ a < cement radius"));
-        }
-        if !(h0.is_finite() && h0 >= 0.0) {
-            return Err(bad("--gap", h0, "finite, 0 ≤ h0 < grain radius"));
-        }
-        if a > 0.0 && h0 > 0.0 {
-            return Err(InputError("--contact-radius and --gap exclude each other".into()).into());
-        }
-        let geometry = if a > 0.0 {
-            Geometry::Precompacted { contact_radius: a }
-        } else if h0 > 0.0 {
-            Geometry::Separated { half_gap: h0 }
-        } else {
-            Geometry::PointContact
-        };
-        if a > 0.0 && a >= rr {
-            return Err(bad("--contact-radius", a, &format!("0 ≤ a < grain radius = {rr} m")));
-        }
+        let geometry = geometry_from_flags(rr, b, a, h0)?;
         let contact = CementedContact {
             grain: Elastic::new(g, nu),
             cement: Elastic::new(gc, nuc),

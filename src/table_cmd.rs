@@ -127,25 +127,19 @@ fn query(q: &QueryArgs) -> anyhow::Result<()> {
     let table = load(&q.file)?;
     let r = quantity("--grain-radius", &q.grain_radius, Dimension::Length)?;
     let b = quantity("--cement-radius", &q.cement_radius, Dimension::Length)?;
-    let geometry = match (&q.contact_radius, &q.gap) {
-        (Some(a), _) => {
-            let a = quantity("--contact-radius", a, Dimension::Length)?;
-            if a > 0.0 {
-                Geometry::Precompacted { contact_radius: a }
-            } else {
-                Geometry::PointContact
-            }
-        }
-        (None, Some(h)) => {
-            let h = quantity("--gap", h, Dimension::Length)?;
-            if h > 0.0 {
-                Geometry::Separated { half_gap: h }
-            } else {
-                Geometry::PointContact
-            }
-        }
-        (None, None) => Geometry::PointContact,
-    };
+    let a = q.contact_radius.as_ref().map(|a| quantity("--contact-radius", a, Dimension::Length)).transpose()?;
+    let h = q.gap.as_ref().map(|h| quantity("--gap", h, Dimension::Length)).transpose()?;
+    let geometry = crate::contact_cmd::geometry_from_flags(r, b, a, h)?;
+    // the same ranges as `cemdem contact` (the table's own range is checked by the lookup)
+    contact_laws::CementedContact {
+        grain: table.payload.key.grain,
+        cement: table.payload.key.cement,
+        grain_radius: r,
+        cement_radius: b,
+        geometry,
+    }
+    .validate()
+    .map_err(crate::contact_cmd::input_error)?;
     let p = table.lookup(r, b, geometry).map_err(table_error)?;
     let err = table.interpolation_error(geometry);
     if q.json {
