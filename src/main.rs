@@ -13,6 +13,7 @@ mod run_cmd;
 mod shipped;
 mod table_cmd;
 mod tradeoff;
+mod tradeoff_scene;
 mod units;
 mod view_cmd;
 
@@ -73,10 +74,28 @@ enum Command {
         after_help = "Examples:\n  cemdem table build --grain-shear-modulus 26.2GPa --grain-poisson 0.277 --cement-shear-modulus 2GPa --cement-poisson 0.37 --out glass_epoxy.json\n  cemdem table query glass_epoxy.json --grain-radius 0.1mm --cement-radius 0.04mm --contact-radius 0.008mm --json\n  cemdem table info glass_epoxy.json"
     )]
     Table(table_cmd::TableCommand),
-    /// Measure the speed/accuracy trade of the fidelity levels (exact, table, fit, punch).
+    /// Measure the speed/accuracy trade: `contact-laws` (the fidelity levels on a bond sample),
+    /// or a scene (file or shipped name) run at several fidelities, time-step safety factors
+    /// and particle counts, writing DIR/tradeoff.json, tradeoff.md and tradeoff.png.
+    #[command(
+        after_help = "Examples:\n  cemdem tradeoff contact-laws --bonds 1000\n  cemdem tradeoff moduli-vs-cement --out out/tradeoff --particles 1000 --threads 2"
+    )]
     Tradeoff {
-        /// What to measure: contact-laws
+        /// What to measure: contact-laws, or a scene
         what: String,
+        /// Output directory (scenes)
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Override the scene's particle count (the reference's; the particle-count rows take
+        /// a half and a quarter of it)
+        #[arg(long)]
+        particles: Option<usize>,
+        /// Threads of every run (default: every core)
+        #[arg(long)]
+        threads: Option<usize>,
+        /// No progress output
+        #[arg(long)]
+        quiet: bool,
         /// Bonds drawn from a glass-bead pack with 10% epoxy
         #[arg(long, default_value_t = 1000)]
         bonds: usize,
@@ -309,7 +328,26 @@ fn main() -> ExitCode {
         Command::Bench { pack, steps, threads, json, bonds, fidelity } => {
             bench_cmd::run(pack, *steps, *threads, *json, *bonds, fidelity)
         }
-        Command::Tradeoff { what, bonds, seed, resolutions } => tradeoff::run(what, *bonds, *seed, resolutions),
+        Command::Tradeoff { what, bonds, seed, resolutions, out, particles, threads, quiet } => {
+            if what == "contact-laws" {
+                tradeoff::run(what, *bonds, *seed, resolutions)
+            } else {
+                match out {
+                    None => Err(InputError(format!(
+                        "tradeoff {what}: a scene's tradeoff needs --out DIR (or give `contact-laws`)"
+                    ))
+                    .into()),
+                    Some(out) => tradeoff_scene::run(tradeoff_scene::TradeoffArgs {
+                        scene: what,
+                        out,
+                        particles: *particles,
+                        threads: *threads,
+                        quiet: *quiet,
+                        table_dir: None,
+                    }),
+                }
+            }
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

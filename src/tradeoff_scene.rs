@@ -1,0 +1,346 @@
+//! `cemdem tradeoff SCENE --out DIR`: the speed/accuracy trade of one scene. The scene runs at
+//! several settings — contact-law fidelity of its cement stages (exact, table at resolutions 1
+//! and 2, fit, punch), time-step safety factor, particle count — and each run's wall time is
+//! set against the change of the key outputs from the most accurate setting (the reference:
+//! exact fidelity at the scene's time-step safety factor and particle count; the `safety-half`
+//! row shows what a smaller step changes, and the `seed-2` row — the same setting as
+//! `table-r1` with the next seed — the pack-to-pack scatter that any change below it is lost
+//! in):
+//!
+//! * `bulk_modulus`, `shear_modulus` — the relaxed moduli of every probe stage (largest
+//!   relative change over the probes);
+//! * `porosity_at_max_pressure` — the porosity at the highest curve pressure (relative);
+//! * `crushing_onset_pressure` — the lowest curve pressure with ≥ 1% of the grains crushed
+//!   (relative; only for scenes with crushing).
+//!
+//! Each setting's scene is written to `DIR/runs/NAME.toml` and run into `DIR/runs/NAME/` (its
+//! own summary, trajectory, figures), so every row can be reproduced with `cemdem run`.
+//! Outputs: `DIR/tradeoff.json` (`{"reference": {...}, "rows": [{"setting": {...}, "seconds",
+//! "outputs", "errors"}...]}`), `DIR/tradeoff.md`, and the Pareto plot `DIR/tradeoff.png`
+//! (wall time against the largest error of each setting). Runs are sequential, each with all
+//! the threads, so their times compare.
+
+use crate::compare_cmd::onset_pressure;
+use crate::output::viewer_options::{ColorBy, ViewerOptions};
+use crate::run_cmd::{self, load_scene, prepare_output_dir, RunArgs};
+use crate::InputError;
+use plotters::prelude::*;
+use serde_json::{json, Value};
+use std::path::Path;
+use std::time::Instant;
+
+pub struct TradeoffArgs<'a> {
+    pub scene: &'a str,
+    pub out: &'a Path,
+    pub particles: Option<usize>,
+    pub threads: Option<usize>,
+    pub quiet: bool,
+    pub table_dir: Option<&'a Path>,
+}
+
+/// One setting of the scene.
+#[derive(Clone, Debug)]
+struct Setting {
+    name: String,
+    fidelity: Option<&'static str>,
+    table_resolution: usize,
+    safety: f64,
+    particles: usize,
+    seed: u64,
+}
+
+impl Setting {
+    fn json(&self) -> Value {
+        json!({
+            "name": self.name,
+            "fidelity": self.fidelity,
+            "table_resolution": if self.fidelity == Some("table") { json!(self.table_resolution) } else { Value::Null },
+            "time_step_safety": self.safety,
+            "particles": self.particles,
+            "seed": self.seed,
+        })
+    }
+}
+
+/// The scene text with the setting applied (every cement stage's fidelity and resolution,
+/// `time.safety`, `pack.particles`).
+fn apply(text: &str, s: &Setting) -> anyhow::Result<String> {
+    let mut doc: toml::Table = toml::from_str(text)?;
+    if let Some(toml::Value::Array(stages)) = doc.get_mut("stage") {
+        for st in stages.iter_mut().filter_map(|v| v.as_table_mut()) {
+            if st.get("kind").and_then(|k| k.as_str()) == Some("cement") {
+                if let Some(f) = s.fidelity {
+                    st.insert("fidelity".into(), toml::Value::String(f.into()));
+                    if f == "table" {
+                        st.insert("table_resolution".into(), toml::Value::Integer(s.table_resolution as i64));
+                    } else {
+                        st.remove("table_resolution");
+                    }
+                }
+            }
+        }
+    }
+    if let Some(scene) = doc.get_mut("scene").and_then(|p| p.as_table_mut()) {
+        scene.insert("seed".into(), toml::Value::Integer(s.seed as i64));
+    }
+    let time = doc.entry("time").or_insert(toml::Value::Table(Default::default()));
+    time.as_table_mut().expect("[time] is a table").insert("safety".into(), toml::Value::Float(s.safety));
+    if let Some(pack) = doc.get_mut("pack").and_then(|p| p.as_table_mut()) {
+        if pack.contains_key("particles") {
+            pack.insert("particles".into(), toml::Value::Integer(s.particles as i64));
+        }
+    }
+    Ok(toml::to_string(&doc)?)
+}
+
+/// The key outputs of a run's summary.
+fn outputs(doc: &Value) -> Value {
+    let curve: Vec<Value> = doc["curve"].as_array().cloned().unwrap_or_default();
+    let last = curve
+        .iter()
+        .filter(|c| c["pressure"].as_f64().is_some())
+        .max_by(|a, b| a["pressure"].as_f64().unwrap().total_cmp(&b["pressure"].as_f64().unwrap()));
+    let moduli = doc["moduli"].as_array().cloned().unwrap_or_default();
+    let list = |k: &str| moduli.iter().map(|m| m[k].clone()).collect::<Vec<_>>();
+    json!({
+        "bulk_modulus": list("bulk_modulus"),
+        "shear_modulus": list("shear_modulus"),
+        "probe_labels": list("label"),
+        "porosity_at_max_pressure": last.map(|c| c["porosity"].clone()),
+        "max_pressure": last.map(|c| c["pressure"].clone()),
+        "crushing_onset_pressure": onset_pressure(&curve),
+        "crushes": doc["crushing"].is_object(),
+    })
+}
+
+/// Largest relative change of the numbers in `x` from those in `reference` (scalars or lists);
+/// None when there is nothing to compare.
+fn relative_error(x: &Value, reference: &Value) -> Option<f64> {
+    let nums = |v: &Value| -> Vec<Option<f64>> {
+        match v {
+            Value::Array(a) => a.iter().map(|x| x.as_f64()).collect(),
+            other => vec![other.as_f64()],
+        }
+    };
+    let (a, b) = (nums(x), nums(reference));
+    if a.len() != b.len() || a.is_empty() {
+        return None;
+    }
+    let mut worst: Option<f64> = None;
+    for (p, q) in a.iter().zip(&b) {
+        match (p, q) {
+            (Some(p), Some(q)) if *q != 0.0 => worst = Some(worst.unwrap_or(0.0).max((p / q - 1.0).abs())),
+            (None, None) => {}
+            _ => return Some(f64::INFINITY),
+        }
+    }
+    worst
+}
+
+pub fn run(a: TradeoffArgs) -> anyhow::Result<()> {
+    let loaded = load_scene(a.scene)?;
+    if a.threads == Some(0) || a.threads.is_some_and(|t| t > 1024) {
+        return Err(InputError("--threads: valid 1..=1024".into()).into());
+    }
+    let effective =
+        scenarios::runner::effective_scene(&loaded.scene, scenarios::Overrides { particles: a.particles, seed: None })
+            .map_err(|e| InputError(e.to_string()))?;
+    let n = effective.pack.particles.ok_or_else(|| {
+        InputError(format!("{}: tradeoff needs a random pack (pack.particles), not pack.file", loaded.name))
+    })?;
+    prepare_output_dir("--out", a.out)?;
+    let runs = a.out.join("runs");
+    std::fs::create_dir_all(&runs).map_err(|e| InputError(format!("--out: cannot create {}: {e}", runs.display())))?;
+    let threads = a.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    let cemented = effective.stages.iter().any(|s| matches!(s, scenarios::Stage::Cement(_)));
+    let safety = effective.time.safety;
+    let seed = effective.scene.seed;
+    let base = |name: &str, fidelity: Option<&'static str>, resolution: usize, safety: f64, particles: usize| Setting {
+        name: name.into(),
+        fidelity,
+        table_resolution: resolution,
+        safety,
+        particles,
+        seed,
+    };
+    let table = cemented.then_some("table");
+    let mut settings = vec![base("reference", cemented.then_some("exact"), 1, safety, n)];
+    if cemented {
+        settings.push(base("table-r2", Some("table"), 2, safety, n));
+    }
+    settings.push(base(if cemented { "table-r1" } else { "default" }, table, 1, safety, n));
+    if cemented {
+        settings.push(base("fit", Some("fit"), 1, safety, n));
+        settings.push(base("punch", Some("punch"), 1, safety, n));
+    }
+    settings.push(base("safety-half", table, 1, 0.5 * safety, n));
+    settings.push(base("safety-x2", table, 1, (2.0 * safety).min(1.0), n));
+    for (name, f) in [("particles-half", 2), ("particles-quarter", 4)] {
+        if n / f >= 50 {
+            settings.push(base(name, table, 1, safety, n / f));
+        }
+    }
+    let mut next_seed = base("seed-2", table, 1, safety, n);
+    next_seed.seed = seed.wrapping_add(1);
+    settings.push(next_seed);
+    if !a.quiet {
+        eprintln!(
+            "tradeoff: {} settings of {} ({n} particles), one after the other with {threads} thread(s), into {}",
+            settings.len(),
+            loaded.name,
+            a.out.display()
+        );
+    }
+    let mut rows = Vec::new();
+    let mut reference: Option<Value> = None;
+    for s in &settings {
+        let text = apply(&loaded.text, s)?;
+        let path = runs.join(format!("{}.toml", s.name));
+        crate::output::atomic::write_bytes(&path, text.as_bytes())?;
+        let dir = runs.join(&s.name);
+        let started = Instant::now();
+        let scene_arg = path.to_string_lossy().into_owned();
+        let result = run_cmd::run(RunArgs {
+            scene: &scene_arg,
+            out: &dir,
+            particles: None,
+            threads,
+            seed: None,
+            quiet: true,
+            restart: None,
+            checkpoint_every: None,
+            table_dir: a.table_dir,
+            rerun: None,
+            viewer: ViewerOptions { color_by: ColorBy::Pressure, max_contacts: 2000 },
+            label: Some(&s.name),
+        });
+        let seconds = started.elapsed().as_secs_f64();
+        if let Err(e) = result {
+            if reference.is_none() {
+                return Err(e.context(format!("the reference setting ({})", path.display())));
+            }
+            eprintln!("tradeoff: setting {} failed: {e:#}", s.name);
+            rows.push(json!({"setting": s.json(), "seconds": seconds, "failed": format!("{e:#}")}));
+            continue;
+        }
+        let summary: Value = serde_json::from_slice(&std::fs::read(dir.join("summary.json"))?)?;
+        let out = outputs(&summary);
+        let r = reference.get_or_insert_with(|| out.clone()).clone();
+        let errors: serde_json::Map<String, Value> =
+            ["bulk_modulus", "shear_modulus", "porosity_at_max_pressure", "crushing_onset_pressure"]
+                .iter()
+                .filter_map(|k| relative_error(&out[*k], &r[*k]).map(|e| (k.to_string(), json!(e))))
+                .collect();
+        if !a.quiet {
+            let worst = errors.values().filter_map(|v| v.as_f64()).fold(0.0, f64::max);
+            eprintln!("  {:18} {:8.1} s   largest change {:.2e}", s.name, seconds, worst);
+        }
+        rows.push(json!({"setting": s.json(), "seconds": seconds, "outputs": out, "errors": errors}));
+    }
+    let reference_row = rows[0].clone();
+    let doc = json!({
+        "cemdem_version": env!("CARGO_PKG_VERSION"),
+        "scene": loaded.name,
+        "threads": threads,
+        "reference": reference_row,
+        "rows": rows,
+        "error_definition": "largest relative change from the reference over the probes (moduli), at the highest curve pressure (porosity), of the 1%-crushed onset pressure",
+    });
+    crate::output::atomic::write_json(&a.out.join("tradeoff.json"), &doc)?;
+    crate::output::atomic::write_bytes(&a.out.join("tradeoff.md"), markdown(&doc).as_bytes())?;
+    if let Err(e) = plot(&doc, &a.out.join("tradeoff.png")) {
+        eprintln!("warning: cannot write {}: {e:#}", a.out.join("tradeoff.png").display());
+    }
+    if !a.quiet {
+        eprintln!("wrote {}, tradeoff.md and tradeoff.png", a.out.join("tradeoff.json").display());
+    }
+    Ok(())
+}
+
+fn markdown(doc: &Value) -> String {
+    let rows = doc["rows"].as_array().cloned().unwrap_or_default();
+    let ref_seconds = rows.first().and_then(|r| r["seconds"].as_f64()).unwrap_or(f64::NAN);
+    let mut s = format!(
+        "# Speed/accuracy trade of {}\n\nRelative change of each output from the reference (exact fidelity at the scene's time-step safety factor); time relative to the reference's ({:.1} s, {} thread(s)). `seed-2` is `table-r1` on the next seed: the pack-to-pack scatter.\n\n| setting | fidelity | safety | particles | seed | time | K | G | porosity | onset |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        doc["scene"].as_str().unwrap_or(""),
+        ref_seconds,
+        doc["threads"]
+    );
+    let e = |r: &Value, k: &str| r["errors"][k].as_f64().map(|x| format!("{x:.2e}")).unwrap_or("–".into());
+    for r in &rows {
+        let st = &r["setting"];
+        let fid = match (st["fidelity"].as_str(), st["table_resolution"].as_u64()) {
+            (Some("table"), Some(n)) => format!("table (resolution {n})"),
+            (Some(f), _) => f.to_string(),
+            (None, _) => "–".into(),
+        };
+        if let Some(f) = r["failed"].as_str() {
+            s += &format!(
+                "| {} | {fid} | {} | {} | {} | failed: {f} | | | | |\n",
+                st["name"].as_str().unwrap_or(""),
+                st["time_step_safety"],
+                st["particles"],
+                st["seed"]
+            );
+            continue;
+        }
+        s += &format!(
+            "| {} | {fid} | {} | {} | {} | {:.2}× | {} | {} | {} | {} |\n",
+            st["name"].as_str().unwrap_or(""),
+            st["time_step_safety"],
+            st["particles"],
+            st["seed"],
+            r["seconds"].as_f64().unwrap_or(f64::NAN) / ref_seconds,
+            e(r, "bulk_modulus"),
+            e(r, "shear_modulus"),
+            e(r, "porosity_at_max_pressure"),
+            e(r, "crushing_onset_pressure"),
+        );
+    }
+    s
+}
+
+/// Pareto plot: wall time (relative to the reference) against the largest error of each row.
+fn plot(doc: &Value, out: &Path) -> anyhow::Result<()> {
+    crate::plot::register_fonts();
+    let rows = doc["rows"].as_array().cloned().unwrap_or_default();
+    let ref_seconds = rows.first().and_then(|r| r["seconds"].as_f64()).unwrap_or(1.0);
+    let pts: Vec<(String, f64, f64)> = rows
+        .iter()
+        .skip(1)
+        .filter_map(|r| {
+            let worst = r["errors"].as_object()?.values().filter_map(|v| v.as_f64()).fold(0.0, f64::max);
+            Some((r["setting"]["name"].as_str()?.to_string(), r["seconds"].as_f64()? / ref_seconds, worst.max(1e-7)))
+        })
+        .collect();
+    if pts.is_empty() {
+        anyhow::bail!("no setting besides the reference finished");
+    }
+    let (tmin, tmax) = pts.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| (a.min(p.1), b.max(p.1)));
+    let (emin, emax) = pts.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| (a.min(p.2), b.max(p.2)));
+    let tmp = out.with_extension("partial.png");
+    {
+        let root = BitMapBackend::new(&tmp, (900, 650)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(format!("speed/accuracy: {}", doc["scene"].as_str().unwrap_or("")), ("sans-serif", 22))
+            .margin(20)
+            .x_label_area_size(50)
+            .y_label_area_size(80)
+            .build_cartesian_2d((tmin / 1.5..tmax * 1.5).log_scale(), (emin / 3.0..emax * 3.0).log_scale())?;
+        chart
+            .configure_mesh()
+            .x_desc("wall time / reference's")
+            .y_desc("largest relative change of K, G, porosity, onset")
+            .label_style(("sans-serif", 15))
+            .draw()?;
+        let blue = RGBColor(40, 100, 200);
+        for (name, t, e) in &pts {
+            chart.draw_series(std::iter::once(Circle::new((*t, *e), 6, blue.filled())))?;
+            chart.draw_series(std::iter::once(Text::new(name.clone(), (*t, *e), ("sans-serif", 15))))?;
+        }
+        root.present()?;
+    }
+    std::fs::rename(&tmp, out)?;
+    Ok(())
+}
