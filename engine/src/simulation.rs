@@ -878,6 +878,43 @@ impl Simulation {
                 p.id[i], self.step_count, self.time, self.dt
             ));
         }
+        // a grain that moves a tenth of its radius in one step is in a numerical blow-up
+        // (quasi-static loading moves grains by far less), long before values overflow
+        if let Some(i) = (0..p.len()).find(|&i| p.velocity[i].length() * self.dt > MAX_STEP_MOTION * p.radius[i]) {
+            return Err(format!(
+                "particle {} moves {:.2} of its radius in one step at step {} (speed {:.3e} m/s): the run is blowing up — the time step {:e} s is too large for the stiffest contact or bond (lower time.safety), or the loading is too fast (loading.max_strain_rate)",
+                p.id[i],
+                p.velocity[i].length() * self.dt / p.radius[i],
+                self.step_count,
+                p.velocity[i].length(),
+                self.dt
+            ));
+        }
+        // Hertz (and the contact laws' thin-layer bonds) hold for overlaps of a few per cent
+        let nl = &self.neighbors;
+        let worst = (0..nl.pairs())
+            .map(|k| {
+                let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
+                let d = self.cell.minimum_image(p.position[i] - p.position[j]).length();
+                ((p.radius[i] + p.radius[j] - d) / p.radius[i].min(p.radius[j]), k)
+            })
+            .fold((0.0f64, 0usize), |a, b| if b.0 > a.0 { b } else { a });
+        if worst.0 > MAX_OVERLAP {
+            let k = worst.1;
+            let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
+            return Err(format!(
+                "grains {} and {} overlap by {:.2} of the smaller radius at step {} (limit {MAX_OVERLAP}): far outside Hertz's small-strain range — the pressure is too high for these grains (a unit slip? pressures are Pa), or the time step is too large (time.safety)",
+                p.id[i], p.id[j], worst.0, self.step_count
+            ));
+        }
         Ok(())
     }
 }
+
+/// [`Simulation::check_finite`] stops a run where a grain moves more than this fraction of its
+/// radius in one step.
+pub const MAX_STEP_MOTION: f64 = 0.1;
+
+/// [`Simulation::check_finite`] stops a run where two grains overlap by more than this
+/// fraction of the smaller radius (glass at 500 MPa overlaps ≈ 0.1).
+pub const MAX_OVERLAP: f64 = 0.3;

@@ -1,0 +1,115 @@
+//! Runs at the extremes of their parameters complete stably or stop early with a diagnosis
+//! that names the cause and the setting — never garbage (every curve and moduli number finite),
+//! never a hang (each run under `timeout`): cement from 1e-4 to 10 times the grain's shear
+//! modulus, νc = 0.499, a trace and all of the pore space of cement, 500 MPa; a pressure no
+//! grain survives and a time step too large are stopped with their reason.
+
+mod common;
+use common::{cemdem, root, tmpdir};
+
+const BASE: &str = r#"
+[scene]
+name = "extreme"
+seed = 1
+[material]
+bulk_modulus = 49.9e9
+shear_modulus = 26.2e9
+density = 2500.0
+friction = 0.5
+restitution = 0.5
+[pack]
+particles = 100
+radius_min = 1.0e-4
+radius_max = 1.5e-4
+initial_fraction = 0.35
+[time]
+safety = SAFETY
+[damping]
+local = 0.7
+[loading]
+unbalanced_force = 0.01
+[[stage]]
+kind = "compact"
+pressure = "20 MPa"
+[[stage]]
+kind = "cement"
+shear_modulus = "GC"
+poisson = NUC
+volume_fraction = VF
+strength = { criterion = "strength_triple", tensile_strength = "60 MPa", compressive_strength = "100 MPa", shear_strength = "35 MPa" }
+[[stage]]
+kind = "probe"
+modes = ["isotropic", "shear"]
+[[stage]]
+kind = "compact"
+pressure = "PMAX"
+"#;
+
+fn finite_numbers(v: &serde_json::Value, path: &str) {
+    match v {
+        serde_json::Value::Number(n) => assert!(n.as_f64().unwrap().is_finite(), "{path}"),
+        serde_json::Value::Array(a) => {
+            a.iter().enumerate().for_each(|(i, x)| finite_numbers(x, &format!("{path}[{i}]")))
+        }
+        serde_json::Value::Object(o) => o.iter().for_each(|(k, x)| finite_numbers(x, &format!("{path}.{k}"))),
+        _ => {}
+    }
+}
+
+#[test]
+fn extreme_runs_complete_or_stop_with_a_diagnosis() {
+    let dir = tmpdir("extremes");
+    // (name, Gc, νc, volume fraction, final pressure, safety, expected diagnosis or None)
+    let cases = [
+        ("soft-cement", "2.62 MPa", "0.3", "0.1", "100 MPa", "0.15", None),
+        ("stiff-cement", "262 GPa", "0.3", "0.1", "100 MPa", "0.15", None),
+        ("incompressible-cement", "2 GPa", "0.499", "0.1", "100 MPa", "0.15", None),
+        ("trace-of-cement", "2 GPa", "0.3", "1e-4", "100 MPa", "0.15", None),
+        ("500-MPa", "2 GPa", "0.3", "0.1", "500 MPa", "0.15", None),
+        ("all-the-pores", "2 GPa", "0.3", "1.0", "100 MPa", "0.15", Some("too much cement")),
+        ("crushing-pressure", "2 GPa", "0.3", "0.1", "50 GPa", "0.15", Some("overlap")),
+        ("time-step-too-large", "2 GPa", "0.3", "0.1", "100 MPa", "0.9", Some("time.safety")),
+    ];
+    for (name, gc, nuc, vf, pmax, safety, expected) in cases {
+        let text = BASE
+            .replace("\"GC\"", &format!("\"{gc}\""))
+            .replace("NUC", nuc)
+            .replace("VF", vf)
+            .replace("\"PMAX\"", &format!("\"{pmax}\""))
+            .replace("SAFETY", safety);
+        let scene = dir.join(format!("{name}.toml"));
+        std::fs::write(&scene, text).unwrap();
+        let out = dir.join(name);
+        let bin = cemdem().get_program().to_owned();
+        let o = std::process::Command::new("timeout")
+            .arg("300")
+            .arg(bin)
+            .env("CEMDEM_TABLE_DIR", root().join("target/tables"))
+            .arg("run")
+            .arg(&scene)
+            .arg("--out")
+            .arg(&out)
+            .args(["--threads", "2", "--quiet"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_ne!(o.status.code(), Some(124), "{name}: hung");
+        match expected {
+            None => {
+                assert!(o.status.success(), "{name}: {err}");
+                let doc: serde_json::Value =
+                    serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+                finite_numbers(&doc["curve"], &format!("{name}.curve"));
+                finite_numbers(&doc["moduli"], &format!("{name}.moduli"));
+                let last = doc["curve"].as_array().unwrap().last().unwrap()["pressure"].as_f64().unwrap();
+                let target = if pmax == "500 MPa" { 500e6 } else { 100e6 };
+                assert!((last / target - 1.0).abs() < 0.02, "{name}: ended at {last:e} Pa");
+            }
+            Some(why) => {
+                assert_eq!(o.status.code(), Some(1), "{name}: {err}");
+                assert!(err.contains(why), "{name}: expected '{why}' in: {err}");
+                assert!(!out.join("summary.json").exists(), "{name}: a failed run wrote a summary");
+            }
+        }
+    }
+}
