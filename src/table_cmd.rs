@@ -171,10 +171,18 @@ fn query(q: &QueryArgs) -> anyhow::Result<()> {
             })
         );
     } else {
+        let um = |x: f64| format!("{} µm", (x * 1e10).round() / 1e4);
+        let geometry_text = match geometry {
+            Geometry::PointContact => "point contact".to_string(),
+            Geometry::Precompacted { contact_radius } => format!("direct contact a = {}", um(contact_radius)),
+            Geometry::Separated { half_gap } => format!("half-gap h0 = {}", um(half_gap)),
+        };
+        println!("R = {}, b = {} (b/R = {:.4}), {geometry_text}", um(r), um(b), b / r);
         for m in Mode::ALL {
             let x = p.mode(m);
+            let unit = if matches!(m, Mode::Normal | Mode::Shear) { "N/m" } else { "N·m/rad" };
             println!(
-                "{:8} stiffness {:.6e}  contact {:.6e}  peak at {} ({:.3})",
+                "{:8} stiffness {:.6e} {unit:7}  contact {:.6e} {unit:7}  peak traction at {} = {:.3} × reference",
                 m.name(),
                 x.stiffness,
                 x.contact_stiffness,
@@ -183,8 +191,12 @@ fn query(q: &QueryArgs) -> anyhow::Result<()> {
             );
         }
         println!(
-            "held-out interpolation error (max over {} points): {:?}",
-            err.held_out_points, err.max_stiffness_error
+            "(stiffness: per grain; contact: two grains in series, half of it. Reference traction: normal, shear the mean load/(πb²); torsion the rim stress 2M/(πb³) of a linear distribution; bending the outer-fibre stress 4M/(πb³))"
+        );
+        let e = err.max_stiffness_error;
+        println!(
+            "held-out interpolation error of the stiffnesses (max relative, over {} points): normal {:.1e}, shear {:.1e}, torsion {:.1e}, bending {:.1e}",
+            err.held_out_points, e[0], e[1], e[2], e[3]
         );
     }
     Ok(())

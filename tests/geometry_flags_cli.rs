@@ -59,4 +59,10 @@ fn every_geometry_flag_is_checked_alike_in_contact_plot_and_table_query() {
     // the valid geometry is answered
     let o = cemdem().args(["table", "query"]).arg(&table).args(geometry("--contact-radius", "1e-5")).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // its text has units on every number, echoes the inputs without rounding noise, and says
+    // what the peak is relative to
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("R = 100 µm, b = 50 µm") && text.contains("a = 10 µm"), "{text}");
+    assert!(text.contains(" N/m ") && text.contains(" N·m/rad ") && text.contains("× reference"), "{text}");
+    assert!(text.contains("Reference traction") && !text.contains("00000000"), "{text}");
 }

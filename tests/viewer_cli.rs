@@ -199,14 +199,33 @@ fn live_stream_reaches_a_running_rerun_server() {
     let r = run_small(&out.join("run"), &["--rerun-connect", &addr]);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     std::thread::sleep(std::time::Duration::from_secs(2));
-    // Ctrl-C ends the server and closes its file
-    Command::new("kill").args(["-INT", &server.id().to_string()]).status().unwrap();
-    server.wait().unwrap();
+    stop_server(&mut server);
     let frames = frames_in(&out.join("run").join("trajectory.mcap"));
     let e = rrd_entities_of(&received, false);
     assert_eq!(e["/pack/grains"].0, frames);
     assert_eq!(e["/plots/pressure/MPa"].0, frames + 1);
     std::fs::remove_dir_all(&out).ok();
+}
+
+/// End a `rerun --save` server so that it closes its file: Ctrl-C to it and to the viewer
+/// binary the Python wrapper started, then SIGTERM, then SIGKILL, each after a bounded wait (a
+/// server that ignores SIGINT once hung this test for minutes).
+fn stop_server(server: &mut std::process::Child) {
+    let pid = server.id().to_string();
+    for signal in ["-INT", "-TERM", "-KILL"] {
+        Command::new("pkill").args([signal, "-P", &pid]).status().ok();
+        Command::new("kill").args([signal, &pid]).status().ok();
+        let t0 = std::time::Instant::now();
+        while t0.elapsed().as_secs() < 15 {
+            if server.try_wait().unwrap().is_some() {
+                // the wrapper is gone; give its child a moment to finish the file
+                std::thread::sleep(std::time::Duration::from_millis(500));
+                return;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(100));
+        }
+    }
+    panic!("the rerun server did not stop");
 }
 
 /// A free local port: bound, then released (nothing listens on it afterwards).
