@@ -313,6 +313,14 @@ impl Simulation {
     /// (positions follow; velocities, histories unchanged), then recompute the forces without
     /// advancing any history: an instantaneous strain increment (a probe's affine step).
     pub fn deform_affinely(&mut self, rate: &VelocityGradient, duration: f64) -> Result<(), String> {
+        self.move_with_cell(rate, duration)?;
+        self.compute_forces(false, true);
+        Ok(())
+    }
+
+    /// Deform the cell by `rate` for `duration`, the grains following affinely (refused, and
+    /// nothing changed, if the cell would tilt too far); rebuild the neighbour list if needed.
+    fn move_with_cell(&mut self, rate: &VelocityGradient, duration: f64) -> Result<(), String> {
         let mut cell = self.cell;
         let map = cell.deform(rate, duration);
         cell.validate()?;
@@ -322,7 +330,6 @@ impl Simulation {
             let carried = self.pair_history();
             self.rebuild_neighbors(carried);
         }
-        self.compute_forces(false, true);
         Ok(())
     }
 
@@ -367,15 +374,7 @@ impl Simulation {
         let scale = 1.0 / (substeps as f64 * self.dt);
         let rate = VelocityGradient { diagonal: gradient.diagonal * scale, shear: gradient.shear * scale };
         for _ in 0..substeps {
-            let mut cell = self.cell;
-            let map = cell.deform(&rate, self.dt);
-            cell.validate()?;
-            self.cell = cell;
-            self.particles.position.par_iter_mut().with_min_len(PARTICLES_PER_TASK).for_each(|x| *x = map(*x));
-            if self.neighbors.needs_rebuild(&self.cell, &self.particles.position) {
-                let carried = self.pair_history();
-                self.rebuild_neighbors(carried);
-            }
+            self.move_with_cell(&rate, self.dt)?;
             self.strain_rate = rate;
             self.compute_forces(true, false);
         }
