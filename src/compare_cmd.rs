@@ -210,9 +210,8 @@ fn plot_compare(compare: &Value, out: &Path) -> anyhow::Result<()> {
     let (lo, hi) = all.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.1), b.max(p.1)));
     let pad = 0.08 * (hi - lo).max(1e-3);
     let colors = [RGBColor(40, 100, 200), RGBColor(200, 60, 40), RGBColor(40, 150, 60), RGBColor(150, 60, 170)];
-    let tmp = out.with_extension("partial.png");
-    {
-        let root = BitMapBackend::new(&tmp, (1000, 1000)).into_drawing_area();
+    crate::output::atomic::write_via_path(out, |tmp| {
+        let root = BitMapBackend::new(tmp, (1000, 1000)).into_drawing_area();
         root.fill(&WHITE)?;
         let (top, bottom) = root.split_vertically(560);
         let mut chart = ChartBuilder::on(&top)
@@ -311,7 +310,6 @@ fn plot_compare(compare: &Value, out: &Path) -> anyhow::Result<()> {
             .label_font(("sans-serif", 14))
             .draw()?;
         root.present()?;
-    }
-    std::fs::rename(&tmp, out).map_err(|e| anyhow::anyhow!("{}: {e}", out.display()))?;
-    Ok(())
+        Ok(())
+    })
 }

@@ -66,9 +66,8 @@ pub fn run_contact_plot(args: &ContactArgs, mode: &str, family: &[f64], out: &Pa
     let use_log = values().all(|v| v > 0.0) && ymax / positive_min > 20.0;
     let ymin_lin = values().fold(0.0f64, f64::min);
     // write to a temporary file, then rename: no half-written PNG on failure
-    let tmp = out.with_extension("partial.png");
-    {
-        let root = BitMapBackend::new(&tmp, (1200, 720)).into_drawing_area();
+    crate::output::atomic::write_via_path(out, |tmp| {
+        let root = BitMapBackend::new(tmp, (1200, 720)).into_drawing_area();
         root.fill(&WHITE)?;
         let (head, body) = root.split_vertically(70);
         head.draw(&Text::new(title, (15, 8), ("sans-serif", 22)))?;
@@ -139,8 +138,8 @@ pub fn run_contact_plot(args: &ContactArgs, mode: &str, family: &[f64], out: &Pa
             legend_area.draw(&Text::new(label.clone(), (48, y), ("sans-serif", 14)))?;
         }
         root.present()?;
-    }
-    std::fs::rename(&tmp, out)?;
+        Ok(())
+    })?;
     eprintln!("wrote {}", out.display());
     Ok(())
 }
@@ -202,9 +201,8 @@ pub fn plot_compaction(
     let formed = curve.iter().map(|c| c.bonds + c.broken_bonds).max().unwrap_or(0);
     let damage = formed > 0;
     let ticks = ticks_125(x0, x1);
-    let tmp = out.with_extension("partial.png");
-    {
-        let root = BitMapBackend::new(&tmp, (1000, if damage { 950 } else { 650 })).into_drawing_area();
+    crate::output::atomic::write_via_path(out, |tmp| {
+        let root = BitMapBackend::new(tmp, (1000, if damage { 950 } else { 650 })).into_drawing_area();
         root.fill(&WHITE)?;
         let (top, bottom) = if damage { root.split_vertically(620) } else { (root.clone(), root.clone()) };
         let caption = format!("{title}; loose porosity {initial_porosity:.3}");
@@ -291,9 +289,8 @@ pub fn plot_compaction(
                 .draw()?;
         }
         root.present()?;
-    }
-    std::fs::rename(&tmp, out)?;
-    Ok(())
+        Ok(())
+    })
 }
 
 /// The moduli figure (like the paper's Fig. 7): bulk and shear moduli (GPa) and the wave
@@ -317,9 +314,8 @@ pub fn plot_moduli(records: &[scenarios::runner::ModuliRecord], title: &str, out
     let x1 = x.iter().cloned().fold(0.0f64, f64::max).max(1.0) * 1.08;
     let x0 = if by_cement { -0.04 * x1 } else { 0.0 };
     let xdesc = if by_cement { "cement (% of the pore space)" } else { "pressure (MPa)" };
-    let tmp = out.with_extension("partial.png");
-    {
-        let root = BitMapBackend::new(&tmp, (1500, 560)).into_drawing_area();
+    crate::output::atomic::write_via_path(out, |tmp| {
+        let root = BitMapBackend::new(tmp, (1500, 560)).into_drawing_area();
         root.fill(&WHITE)?;
         let root = root.titled(title, ("sans-serif", 22))?;
         let panels = root.split_evenly((1, 3));
@@ -424,7 +420,6 @@ pub fn plot_moduli(records: &[scenarios::runner::ModuliRecord], title: &str, out
                 .draw()?;
         }
         root.present()?;
-    }
-    std::fs::rename(&tmp, out)?;
-    Ok(())
+        Ok(())
+    })
 }

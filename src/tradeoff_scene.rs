@@ -318,9 +318,8 @@ fn plot(doc: &Value, out: &Path) -> anyhow::Result<()> {
     }
     let (tmin, tmax) = pts.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| (a.min(p.1), b.max(p.1)));
     let (emin, emax) = pts.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| (a.min(p.2), b.max(p.2)));
-    let tmp = out.with_extension("partial.png");
-    {
-        let root = BitMapBackend::new(&tmp, (900, 650)).into_drawing_area();
+    crate::output::atomic::write_via_path(out, |tmp| {
+        let root = BitMapBackend::new(tmp, (900, 650)).into_drawing_area();
         root.fill(&WHITE)?;
         let mut chart = ChartBuilder::on(&root)
             .caption(format!("speed/accuracy: {}", doc["scene"].as_str().unwrap_or("")), ("sans-serif", 22))
@@ -340,7 +339,6 @@ fn plot(doc: &Value, out: &Path) -> anyhow::Result<()> {
             chart.draw_series(std::iter::once(Text::new(name.clone(), (*t, *e), ("sans-serif", 15))))?;
         }
         root.present()?;
-    }
-    std::fs::rename(&tmp, out)?;
-    Ok(())
+        Ok(())
+    })
 }

@@ -23,6 +23,22 @@ pub fn write_with(path: &Path, fill: impl FnOnce(&mut dyn Write) -> std::io::Res
     Ok(())
 }
 
+/// For writers that need a file name rather than a stream (plotters' bitmap backend picks the
+/// format from the extension): `draw` writes a temporary sibling of `path` with the same
+/// extension, which is then renamed over `path`; on any error the temporary file is removed and
+/// the error names `path`.
+pub fn write_via_path(path: &Path, draw: impl FnOnce(&Path) -> anyhow::Result<()>) -> anyhow::Result<()> {
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = path.file_stem().and_then(|n| n.to_str()).unwrap_or("out");
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("tmp");
+    let tmp = dir.join(format!(".{name}.partial.{ext}"));
+    let result = draw(&tmp).and_then(|()| std::fs::rename(&tmp, path).map_err(anyhow::Error::from));
+    if result.is_err() {
+        std::fs::remove_file(&tmp).ok();
+    }
+    result.with_context(|| format!("cannot write {}", path.display()))
+}
+
 pub fn write_bytes(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     write_with(path, |w| w.write_all(bytes))
 }
@@ -47,5 +63,22 @@ mod tests {
         assert_eq!(left.len(), 1, "only the blocking directory stays");
         write_bytes(&dir.path().join("ok.json"), b"{}").unwrap();
         assert_eq!(std::fs::read(dir.path().join("ok.json")).unwrap(), b"{}");
+    }
+
+    #[test]
+    fn a_path_writer_that_fails_leaves_nothing_and_names_the_path() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("figure.png");
+        let e = write_via_path(&out, |tmp| {
+            assert!(tmp.extension().unwrap() == "png" && tmp.parent() == out.parent());
+            std::fs::write(tmp, b"half")?;
+            anyhow::bail!("the drawing failed")
+        })
+        .unwrap_err();
+        assert!(format!("{e:#}").contains("figure.png") && format!("{e:#}").contains("the drawing failed"));
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+        write_via_path(&out, |tmp| Ok(std::fs::write(tmp, b"whole")?)).unwrap();
+        assert_eq!(std::fs::read(&out).unwrap(), b"whole");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 }
