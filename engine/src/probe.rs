@@ -359,7 +359,6 @@ pub fn probe(
             affine[s] = strained.contact_stress() - stress0;
             if let Some(r) = &settings.relax {
                 strained.restore_damping(state);
-                strained.step_count = base.step_count;
                 let (n, ok) = relax(&mut strained, r)?;
                 steps[s] = n;
                 converged &= ok;
