@@ -30,6 +30,7 @@ pub fn run_contact_plot(args: &ContactArgs, mode: &str, family: &[f64], out: &Pa
         return Err(InputError(format!("--out {}: must end in .png", out.display())).into());
     }
     let input = args.parse()?;
+    crate::run_cmd::prepare_output_file("--out", out)?;
     let mut curves = Vec::new();
     for &f in family {
         let mut member = input.clone();

@@ -200,6 +200,17 @@ pub fn prepare_output_dir(flag: &str, dir: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// An output file named by `flag`: its directory is made like [`prepare_output_dir`]'s (every
+/// command creates missing parents, as `run` does) and checked writable, and the file must not
+/// be a directory — all before any work (exit 2 naming the path).
+pub fn prepare_output_file(flag: &str, file: &Path) -> anyhow::Result<()> {
+    if file.is_dir() {
+        return Err(InputError(format!("{flag} {}: is a directory; give a file name", file.display())).into());
+    }
+    let dir = file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    prepare_output_dir(flag, dir)
+}
+
 /// The output files of a run: none of them may be a directory (exit 2 before the run).
 fn check_output_files(files: &[PathBuf]) -> anyhow::Result<()> {
     for f in files {

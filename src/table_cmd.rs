@@ -108,6 +108,7 @@ fn build(a: &BuildArgs) -> anyhow::Result<()> {
         );
     }
     let key = TableKey::new(grain, cement, a.resolution).map_err(input_error)?;
+    crate::run_cmd::prepare_output_file("--out", &a.out)?;
     let bar = crate::progress::bar("building table", 0);
     let table = ContactTable::build(key, &|done, total| {
         bar.set_length(total as u64);

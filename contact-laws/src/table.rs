@@ -234,7 +234,7 @@ struct Stencil<'a> {
 /// Problems with table files.
 #[derive(Debug, thiserror::Error)]
 pub enum TableError {
-    #[error("cannot read table file {path}: {source}")]
+    #[error("cannot read or write table file {path}: {source}")]
     Io { path: String, source: std::io::Error },
     #[error("table file {path} is not a valid table ({reason})")]
     Corrupt { path: String, reason: String },
