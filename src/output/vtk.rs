@@ -39,7 +39,7 @@ pub fn export(mcap_path: &Path, out_dir: &Path, quiet: bool) -> anyhow::Result<u
         eprintln!("warning: {} ends early ({why}); exported the {k} complete frames before it", mcap_path.display());
     }
     pvd.push_str("</Collection>\n</VTKFile>\n");
-    std::fs::write(out_dir.join("trajectory.pvd"), pvd)?;
+    crate::output::atomic::write_bytes(&out_dir.join("trajectory.pvd"), pvd.as_bytes())?;
     Ok(k)
 }
 
@@ -131,8 +131,5 @@ fn write_vtu(path: &Path, f: &Frame) -> anyhow::Result<()> {
     let types = std::iter::repeat_n(1u8, n).chain(std::iter::repeat_n(3u8, lines.len() + bond_lines.len()));
     let _ = writeln!(x, "<DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">{}</DataArray>", join(types));
     let _ = writeln!(x, "</Cells>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>");
-    let tmp = path.with_extension("vtu.partial");
-    std::fs::write(&tmp, x)?;
-    std::fs::rename(&tmp, path)?;
-    Ok(())
+    crate::output::atomic::write_bytes(path, x.as_bytes())
 }
