@@ -80,7 +80,9 @@ fn hydrostatic_scenario_runs_at_ci_size_and_writes_summary_and_trajectory() {
     assert_eq!(v["points"], 300, "{v}");
     assert_eq!(v["cells"]["vertex"], 300);
     assert!(v["cells"]["line"].as_u64().unwrap() > 0);
-    assert!(v["point_data"].as_array().unwrap().contains(&serde_json::json!("radius")));
+    for field in ["radius", "velocity", "angular_velocity", "id", "generation", "grain_pressure"] {
+        assert!(v["point_data"].as_array().unwrap().contains(&serde_json::json!(field)), "{field}: {v}");
+    }
     assert!(v["min_radius"].as_f64().unwrap() >= 1e-4);
     assert_eq!(v["frames"], m["counts"]["/particles"]);
     // a truncated copy still yields its complete messages

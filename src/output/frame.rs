@@ -42,6 +42,9 @@ pub struct ParticleMessage {
     /// vx0 vy0 vz0 …, m/s
     #[serde(deserialize_with = "nullable::list")]
     pub velocities: Vec<f64>,
+    /// ωx0 ωy0 ωz0 …, rad/s (empty in trajectories written before it was recorded)
+    #[serde(default, deserialize_with = "nullable::list")]
+    pub angular_velocities: Vec<f64>,
     /// m
     #[serde(deserialize_with = "nullable::list")]
     pub radii: Vec<f64>,
@@ -228,6 +231,7 @@ impl Frame {
                 ids: p.id.clone(),
                 positions: flatten(&p.position),
                 velocities: flatten(&p.velocity),
+                angular_velocities: flatten(&p.angular_velocity),
                 radii: p.radius.clone(),
                 generation: p.state.iter().map(|s| u32::from(s.generation)).collect(),
                 parent_ids: p.parent.clone(),

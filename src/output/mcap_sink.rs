@@ -35,6 +35,7 @@ const PARTICLE_SCHEMA: &str = r#"{"title":"cemdem.ParticleFrame","type":"object"
 "ids":{"type":"array","items":{"type":"integer"}},
 "positions":{"type":"array","items":{"type":"number"},"description":"x0 y0 z0 x1 …, m"},
 "velocities":{"type":"array","items":{"type":"number"},"description":"vx0 vy0 vz0 …, m/s"},
+"angular_velocities":{"type":"array","items":{"type":"number"},"description":"wx0 wy0 wz0 …, rad/s"},
 "radii":{"type":"array","items":{"type":"number"},"description":"m"},
 "generation":{"type":"array","items":{"type":"integer"},"description":"crushed-fragment generation, 0 = intact"},
 "parent_ids":{"type":"array","items":{"type":"integer"},"description":"id of the grain each fragment came from; 0 for grains of the initial pack"},

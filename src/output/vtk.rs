@@ -1,5 +1,6 @@
 //! VTK export of a recorded trajectory for ParaView and OVITO: one `.vtu` (XML unstructured
-//! grid, ASCII) per frame — particles as vertex cells with `radius`, `velocity`, `id`,
+//! grid, ASCII) per frame — particles as vertex cells with `radius`, `velocity`,
+//! `angular_velocity`, `id`,
 //! `generation`, `grain_pressure` (mean stress in the grain, Pa); contacts as line cells with `normal_force` — and a `.pvd` time series.
 //! Hand-written XML (vtkio 0.6 pulls nom 3 and other unmaintained crates); the test reads the
 //! files back with Python's `meshio`.
@@ -90,6 +91,13 @@ fn write_vtu(path: &Path, f: &Frame) -> anyhow::Result<()> {
         "<DataArray type=\"Float64\" Name=\"velocity\" NumberOfComponents=\"3\" format=\"ascii\">{}</DataArray>",
         join(p.velocities.iter())
     );
+    if p.angular_velocities.len() == 3 * n {
+        let _ = writeln!(
+            x,
+            "<DataArray type=\"Float64\" Name=\"angular_velocity\" NumberOfComponents=\"3\" format=\"ascii\">{}</DataArray>",
+            join(p.angular_velocities.iter())
+        );
+    }
     let _ = writeln!(x, "<DataArray type=\"Int64\" Name=\"id\" format=\"ascii\">{}</DataArray>", join(p.ids.iter()));
     let _ = writeln!(
         x,
