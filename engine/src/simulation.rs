@@ -889,13 +889,20 @@ impl Simulation {
                 self.dt
             ));
         }
-        // Hertz (and the contact laws' thin-layer bonds) hold for overlaps of a few per cent
+        // Hertz (and the contact laws' thin-layer bonds) hold for overlaps of a few per cent;
+        // read from the last recorded force call (lever arm c_i = R_i − δ/2), no distances
+        if self.records_step != Some(self.step_count) {
+            return Ok(());
+        }
         let nl = &self.neighbors;
-        let worst = (0..nl.pairs())
-            .map(|k| {
+        let worst = self
+            .records
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.touching())
+            .map(|(k, r)| {
                 let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
-                let d = self.cell.minimum_image(p.position[i] - p.position[j]).length();
-                ((p.radius[i] + p.radius[j] - d) / p.radius[i].min(p.radius[j]), k)
+                (2.0 * (p.radius[i] - r.lever_i) / p.radius[i].min(p.radius[j]), k)
             })
             .fold((0.0f64, 0usize), |a, b| if b.0 > a.0 { b } else { a });
         if worst.0 > MAX_OVERLAP {
