@@ -5,18 +5,13 @@
 //! grain survives and a time step too large are stopped with their reason.
 
 mod common;
-use common::{cemdem, root, tmpdir};
+use common::{cemdem, root, tmpdir, GLASS};
 
 const BASE: &str = r#"
 [scene]
 name = "extreme"
 seed = 1
-[material]
-bulk_modulus = 49.9e9
-shear_modulus = 26.2e9
-density = 2500.0
-friction = 0.5
-restitution = 0.5
+MATERIAL
 [pack]
 particles = 100
 radius_min = 1.0e-4
@@ -72,6 +67,7 @@ fn extreme_runs_complete_or_stop_with_a_diagnosis() {
     ];
     for (name, gc, nuc, vf, pmax, safety, expected) in cases {
         let text = BASE
+            .replace("MATERIAL\n", GLASS)
             .replace("\"GC\"", &format!("\"{gc}\""))
             .replace("NUC", nuc)
             .replace("VF", vf)

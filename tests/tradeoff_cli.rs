@@ -3,18 +3,13 @@
 //! reference has zero error against itself; a scene without `--out` exits 2.
 
 mod common;
-use common::{cemdem, root, tmpdir};
+use common::{cemdem, root, tmpdir, GLASS};
 
 const SCENE: &str = r#"
 [scene]
 name = "tradeoff-test"
 seed = 1
-[material]
-bulk_modulus = 49.9e9
-shear_modulus = 26.2e9
-density = 2500.0
-friction = 0.5
-restitution = 0.5
+MATERIAL
 [pack]
 particles = 160
 radius_min = 1.0e-4
@@ -45,7 +40,7 @@ pressure = "30 MPa"
 fn a_scene_tradeoff_writes_every_setting_with_its_time_and_errors() {
     let dir = tmpdir("tradeoff");
     let scene = dir.join("scene.toml");
-    std::fs::write(&scene, SCENE).unwrap();
+    std::fs::write(&scene, SCENE.replace("MATERIAL\n", GLASS)).unwrap();
     let out = dir.join("out");
     let o = cemdem()
         .env("CEMDEM_TABLE_DIR", root().join("target/tables"))

@@ -4,6 +4,16 @@
 use std::path::PathBuf;
 use std::process::Command;
 
+/// The `[material]` table of the glass beads the test scenes use (the paper's K = 49.9,
+/// G = 26.2 GPa).
+pub const GLASS: &str = "[material]
+bulk_modulus = 49.9e9
+shear_modulus = 26.2e9
+density = 2500.0
+friction = 0.5
+restitution = 0.5
+";
+
 pub fn cemdem() -> Command {
     Command::new(env!("CARGO_BIN_EXE_cemdem"))
 }
