@@ -181,9 +181,14 @@ The viewer must be the crate's version: pip install rerun-sdk==0.36.3"
     Export {
         /// Trajectory written by `cemdem run`
         trajectory: PathBuf,
-        /// Output directory for the .vtu frames and trajectory.pvd
+        /// Output directory: per frame frame_K.vtu (grains), contacts_K.vtu (contact and
+        /// bond network), cell_K.vtu (the cell's outline); trajectory.pvd (every frame) and
+        /// stage_ends.pvd (the equilibrated state ending each stage)
         #[arg(long, value_name = "OUTDIR")]
         vtk: PathBuf,
+        /// Write only the frames that end a stage (the equilibrated states)
+        #[arg(long)]
+        stage_ends: bool,
     },
     /// List the scenes shipped in scenarios/, one line each.
     Scenarios,
@@ -271,9 +276,20 @@ fn main() -> ExitCode {
         Command::Contact { mode, contact, json } => contact_cmd::run_contact(contact, mode, *json),
         Command::ContactPlot { mode, contact, family, out } => plot::run_contact_plot(contact, mode, family, out),
         Command::Table(t) => table_cmd::run(t),
-        Command::Export { trajectory, vtk } => output::vtk::export(trajectory, vtk, false)
-            .map_err(|e| InputError(format!("{e:#}")).into())
-            .map(|n| eprintln!("wrote {n} frames to {}", vtk.display())),
+        Command::Export { trajectory, vtk, stage_ends } => output::vtk::export(
+            trajectory,
+            vtk,
+            output::vtk::ExportOptions { stage_ends_only: *stage_ends, quiet: false },
+        )
+        .map_err(|e| InputError(format!("{e:#}")).into())
+        .map(|n| {
+            eprintln!(
+                "wrote {} frames ({} ending a stage: stage_ends.pvd) to {}",
+                n.frames,
+                n.stage_ends,
+                vtk.display()
+            )
+        }),
         Command::Scenarios => shipped::list(),
         Command::Compare { scenes, out, particles, threads, quiet, table_dir, no_run } => {
             compare_cmd::run(compare_cmd::CompareArgs {

@@ -63,6 +63,15 @@ fn hydrostatic_scenario_runs_at_ci_size_and_writes_summary_and_trajectory() {
     assert_eq!(m["schemas"]["/scene"][0], "foxglove.SceneUpdate");
     assert_eq!(m["first_particles"]["n"], 300);
     assert!(m["metadata"]["scene"].as_array().unwrap().contains(&serde_json::json!("toml")));
+    // every output (atomic renames included) has the permissions of the plainly created MCAP
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+        for name in ["summary.json", "checkpoint.ckpt", "porosity_vs_pressure.png"] {
+            assert_eq!(mode(&out.join(name)), mode(&out.join("trajectory.mcap")), "{name}");
+        }
+    }
     // VTK export, read back by meshio
     let vtk = out.join("vtk");
     let e = cemdem().arg("export").arg(out.join("trajectory.mcap")).arg("--vtk").arg(&vtk).output().unwrap();
@@ -79,11 +88,50 @@ fn hydrostatic_scenario_runs_at_ci_size_and_writes_summary_and_trajectory() {
     let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
     assert_eq!(v["points"], 300, "{v}");
     assert_eq!(v["cells"]["vertex"], 300);
-    assert!(v["cells"]["line"].as_u64().unwrap() > 0);
-    for field in ["radius", "velocity", "angular_velocity", "id", "generation", "grain_pressure"] {
+    for field in
+        ["radius", "velocity", "angular_velocity", "force", "stress", "id", "generation", "parent_id", "grain_pressure"]
+    {
         assert!(v["point_data"].as_array().unwrap().contains(&serde_json::json!(field)), "{field}: {v}");
     }
+    assert_eq!(v["point_shapes"]["stress"], serde_json::json!([300, 9]), "{v}");
+    assert_eq!(v["point_shapes"]["force"], serde_json::json!([300, 3]), "{v}");
+    // the compacted pack's grains are in compression, and the pressure field is the trace
+    assert_eq!(v["grain_pressure_is_stress_trace"], true, "{v}");
+    assert!(v["mean_grain_pressure"].as_f64().unwrap() > 1e6, "{v}");
     assert!(v["min_radius"].as_f64().unwrap() >= 1e-4);
+    assert!(v["field_data"].as_array().unwrap().contains(&serde_json::json!("TimeValue")), "{v}");
+    // the network, contacts across a periodic face included (as half lines to the image)
+    assert!(v["contact_lines"].as_u64().unwrap() > 300, "{v}");
+    assert!(v["periodic_half_lines"].as_u64().unwrap() > 0, "{v}");
+    for field in ["normal_force", "bond_state", "id_i", "id_j", "periodic"] {
+        assert!(v["contact_cell_data"].as_array().unwrap().contains(&serde_json::json!(field)), "{field}: {v}");
+    }
+    // the cell's outline (the servo tilts it slightly), every grain centre inside it
+    assert_eq!(v["cell_edges"], 12, "{v}");
+    // the last frame ends the 100 MPa stage: Σ p_i V_i / V_cell is the pack's pressure
+    let pack = curve.last().unwrap()["pressure"].as_f64().unwrap();
+    let from_grains = v["pack_pressure_from_grains"].as_f64().unwrap();
+    assert!((from_grains / pack - 1.0).abs() < 1e-6, "{from_grains} vs {pack}: {v}");
+    assert_eq!(v["grains_inside_cell"], true, "{v}");
+    // three parts per time step; one stage-end frame per stage
+    assert_eq!(v["pvd_datasets"].as_u64().unwrap(), 3 * v["frames"].as_u64().unwrap());
+    assert_eq!(v["stage_end_datasets"].as_u64().unwrap(), 3 * m["counts"]["/stages"].as_u64().unwrap(), "{v}");
+    // --stage-ends: only the equilibrated states, one per stage
+    let ends = out.join("vtk-ends");
+    let e = cemdem()
+        .arg("export")
+        .arg(out.join("trajectory.mcap"))
+        .arg("--vtk")
+        .arg(&ends)
+        .arg("--stage-ends")
+        .output()
+        .unwrap();
+    assert!(e.status.success(), "{}", String::from_utf8_lossy(&e.stderr));
+    let written = std::fs::read_dir(&ends)
+        .unwrap()
+        .filter(|f| f.as_ref().unwrap().file_name().to_string_lossy().starts_with("frame_"))
+        .count();
+    assert_eq!(written as u64, m["counts"]["/stages"].as_u64().unwrap());
     assert_eq!(v["frames"], m["counts"]["/particles"]);
     // a truncated copy still yields its complete messages
     let bytes = std::fs::read(out.join("trajectory.mcap")).unwrap();

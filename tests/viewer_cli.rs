@@ -73,7 +73,10 @@ fn frames_in(mcap: &Path) -> u64 {
     let vtk = mcap.with_extension("vtk");
     let e = cemdem().arg("export").arg(mcap).arg("--vtk").arg(&vtk).output().unwrap();
     assert!(e.status.success());
-    std::fs::read_dir(&vtk).unwrap().filter(|f| f.as_ref().unwrap().path().extension().unwrap() == "vtu").count() as u64
+    std::fs::read_dir(&vtk)
+        .unwrap()
+        .filter(|f| f.as_ref().unwrap().file_name().to_string_lossy().starts_with("frame_"))
+        .count() as u64
 }
 
 #[test]

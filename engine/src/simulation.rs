@@ -745,6 +745,62 @@ impl Simulation {
         s * (1.0 / self.cell.volume())
     }
 
+    /// Average stress in each grain, `σ_i = (1/V_i) Σ_c f_c ⊗ x_c` (Pa, compression positive,
+    /// the convention of [`contact_stress`](Self::contact_stress)): `V_i = 4πR_i³/3`, the sum runs
+    /// over the grain's contacts and bonds at the last recorded force call, `x_c` is the
+    /// vector from the grain's centre to the contact point (the recorded lever arm along the
+    /// branch) and `f_c` the force the partner exerts, normal and tangential. By the
+    /// divergence theorem this is the volume average of the stress inside an elastic grain in
+    /// equilibrium (Love 1927; Christoffersen, Mehrabadi & Nemat-Nasser 1981). Contacts with
+    /// container walls enter with the wall force re-evaluated from the stored shear history
+    /// (nothing advances). Summed over grains, `Σ_i V_i σ_i = V_cell σ` with `σ` the
+    /// Love–Weber contact stress of the pack (the contact point splits each branch vector).
+    /// Element `(r, c)` is `Σ f_r x_c`; a bond carrying a moment makes it slightly
+    /// unsymmetric, so all nine components are returned.
+    pub fn grain_stresses(&self) -> Vec<DMat3> {
+        let records = self.records();
+        let p = &self.particles;
+        let nl = &self.neighbors;
+        let mut sum = vec![DMat3::ZERO; p.len()];
+        let outer = |f: DVec3, x: DVec3| DMat3::from_cols(f * x.x, f * x.y, f * x.z);
+        for k in 0..nl.pairs() {
+            let o = &records[k];
+            if !o.touching() {
+                continue;
+            }
+            let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
+            let d = self.cell.minimum_image(p.position[i] - p.position[j]);
+            let distance = d.length();
+            let n = d / distance;
+            // contact point: lever_i from i towards j, the rest of the branch from j
+            sum[i] += outer(o.force_on_i, n * o.lever_i);
+            sum[j] += outer(o.force_on_i, n * (distance - o.lever_i));
+        }
+        for (wall, hist) in self.walls.iter().zip(&p.wall_history) {
+            for i in 0..p.len() {
+                if let Some((overlap, normal)) = wall.contact(p.position[i], p.radius[i]) {
+                    let mut xi = hist[i];
+                    let (f, _) = crate::walls::wall_force(
+                        &self.law,
+                        overlap,
+                        normal,
+                        p.radius[i],
+                        p.mass[i],
+                        p.velocity[i],
+                        p.angular_velocity[i],
+                        &mut xi,
+                        self.dt,
+                        false,
+                    );
+                    // the wall normal points from the wall into the grain (as a partner's
+                    // branch); the contact point sits in the middle of the overlap
+                    sum[i] += outer(f, normal * (p.radius[i] - 0.5 * overlap));
+                }
+            }
+        }
+        sum.iter().zip(&p.radius).map(|(s, r)| *s * (3.0 / (4.0 * std::f64::consts::PI * r.powi(3)))).collect()
+    }
+
     /// `−tr σ/3` of the contact stress in the mechanics convention = `tr σ/3` here, Pa.
     pub fn pressure(&self) -> f64 {
         let s = self.contact_stress();

@@ -13,7 +13,7 @@ use engine::bonds::{BreakCause, Cement};
 use engine::cementation::form_bond;
 use engine::contact::HertzMindlin;
 use engine::{Pack, PeriodicCell, Simulation};
-use glam::{DQuat, DVec3};
+use glam::{DMat3, DQuat, DVec3};
 use std::sync::OnceLock;
 
 const K_GLASS: f64 = 49.9e9;
@@ -421,4 +421,28 @@ fn a_bonded_pair_conserves_energy_without_damping() {
     println!("energy error: {coarse:e} at dt = 4 ns, {fine:e} at 2 ns");
     assert!(coarse < 1e-2, "energy drift {coarse:e} of the kinetic energy");
     assert!(fine < coarse / 3.0, "drift does not converge: {coarse:e} → {fine:e}");
+}
+
+/// A bond across a gap, pulled and sheared: its grains' stresses (`grain_stresses`) add up to
+/// `f ⊗ d` of the pair (`d` from grain 2 to grain 1, `f` the force on grain 1), split at the
+/// contact point in the middle of the gap (equal grains), and pulling is tension (negative
+/// trace in the compression-positive convention).
+#[test]
+fn grain_stresses_of_a_bonded_pair_split_its_branch_vector() {
+    let (mut sim, _, _) = bonded_pair(Kind::Separated, epoxy(), Fidelity::Exact);
+    let mut force = DVec3::ZERO;
+    for _ in 0..20 {
+        force = drive(&mut sim, DVec3::new(2e-11, 1e-11, 0.0), DVec3::ZERO, DVec3::ZERO).0;
+    }
+    let (i, j) = (index(&sim, 1), index(&sim, 2));
+    let d = sim.particles.position[i] - sim.particles.position[j];
+    let s = sim.grain_stresses();
+    let volume = 4.0 / 3.0 * std::f64::consts::PI * R.powi(3);
+    let pair = DMat3::from_cols(force * d.x, force * d.y, force * d.z);
+    let sum = (s[i] + s[j]) * volume;
+    let norm = |m: DMat3| (m.x_axis.length_squared() + m.y_axis.length_squared() + m.z_axis.length_squared()).sqrt();
+    assert!(norm(sum - pair) < 1e-9 * norm(pair), "{sum:?} vs {pair:?}");
+    assert!(norm(s[i] - s[j]) < 1e-9 * norm(s[i]), "equal grains share the branch equally");
+    let trace = s[i].x_axis.x + s[i].y_axis.y + s[i].z_axis.z;
+    assert!(trace < 0.0 && force.y.abs() > 0.0, "tension: trace {trace}, force {force}");
 }

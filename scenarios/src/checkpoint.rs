@@ -52,7 +52,7 @@ fn digest(bytes: &[u8]) -> [u8; 32] {
 pub fn write(path: &Path, checkpoint: &Checkpoint) -> std::io::Result<()> {
     let payload = rmp_serde::to_vec(checkpoint).map_err(std::io::Error::other)?;
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let mut tmp = tempfile::NamedTempFile::new_in(dir)?;
+    let mut tmp = output_tempfile(dir)?;
     {
         let mut w = std::io::BufWriter::new(tmp.as_file_mut());
         w.write_all(MAGIC)?;
@@ -114,4 +114,17 @@ pub fn decode(bytes: &[u8], name: &str) -> Result<Checkpoint, CheckpointError> {
         s.sim.restore_derived();
     }
     Ok(c)
+}
+
+/// A temporary file in `dir` that becomes an output file by rename: created with mode 0666
+/// less the umask, like `File::create` (tempfile's default 0600 would leave outputs unreadable
+/// to the user's group).
+fn output_tempfile(dir: &Path) -> std::io::Result<tempfile::NamedTempFile> {
+    let mut b = tempfile::Builder::new();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        b.permissions(std::fs::Permissions::from_mode(0o666));
+    }
+    b.tempfile_in(dir)
 }

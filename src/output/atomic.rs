@@ -9,7 +9,14 @@ use std::path::Path;
 /// Write what `fill` produces to `path` atomically.
 pub fn write_with(path: &Path, fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> anyhow::Result<()> {
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let mut tmp = tempfile::Builder::new()
+    let mut builder = tempfile::Builder::new();
+    // mode 0666 less the umask, like `File::create` (tempfile's default is 0600)
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        builder.permissions(std::fs::Permissions::from_mode(0o666));
+    }
+    let mut tmp = builder
         .prefix(&format!(".{}.", path.file_name().and_then(|n| n.to_str()).unwrap_or("out")))
         .suffix(".partial")
         .tempfile_in(dir)
@@ -51,6 +58,20 @@ pub fn write_json(path: &Path, value: &serde_json::Value) -> anyhow::Result<()> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An output written atomically gets the permissions of a file the user creates directly.
+    #[cfg(unix)]
+    #[test]
+    fn atomic_outputs_have_the_permissions_of_a_plain_file() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let plain = dir.path().join("plain");
+        std::fs::File::create(&plain).unwrap();
+        let written = dir.path().join("summary.json");
+        write_bytes(&written, b"{}").unwrap();
+        let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode(&written), mode(&plain));
+    }
 
     #[test]
     fn a_write_into_a_directory_fails_naming_the_path_and_leaves_nothing() {

@@ -48,6 +48,18 @@ pub struct ParticleMessage {
     /// m
     #[serde(deserialize_with = "nullable::list")]
     pub radii: Vec<f64>,
+    /// net force on each grain at the frame's force call (contacts, bonds, walls, body force,
+    /// after local damping), fx0 fy0 fz0 …, N (empty in trajectories written before it was
+    /// recorded)
+    #[serde(default, deserialize_with = "nullable::list")]
+    pub forces: Vec<f64>,
+    /// average stress in each grain, the symmetric part of `(1/V_i) Σ_c f_c ⊗ x_c` (engine
+    /// `grain_stresses`; bond moments make the point-force sum slightly unsymmetric, the
+    /// stress in the grain is symmetric), compression positive, six components per grain in
+    /// Voigt order σxx σyy σzz σyz σxz σxy, Pa (empty in trajectories written before it was
+    /// recorded)
+    #[serde(default, deserialize_with = "nullable::list")]
+    pub stresses: Vec<f64>,
     /// crushed-fragment generation, 0 = intact grain
     pub generation: Vec<u32>,
     /// id of the grain each fragment came from (0 for grains of the initial pack: ids start at 1)
@@ -56,9 +68,14 @@ pub struct ParticleMessage {
     /// lower corner of the periodic cell, m
     #[serde(deserialize_with = "nullable::triple")]
     pub cell_lo: [f64; 3],
-    /// edge lengths of the periodic cell, m
+    /// edge lengths of the periodic cell (the diagonal of its matrix H), m
     #[serde(deserialize_with = "nullable::triple")]
     pub cell_lengths: [f64; 3],
+    /// tilts of a sheared (triclinic) cell, LAMMPS' xy, xz, yz: the edge vectors are
+    /// a = (lx, 0, 0), b = (xy, ly, 0), c = (xz, yz, lz), m (zero, and absent in older files,
+    /// for a box)
+    #[serde(default, deserialize_with = "nullable::triple")]
+    pub cell_tilts: [f64; 3],
 }
 
 /// `/contacts` (`cemdem.ContactNetwork`): contacts (and, with cement, bonds) of a frame.
@@ -186,6 +203,9 @@ pub struct Frame {
     pub contacts: ContactMessage,
     pub bonds: Option<BondMessage>,
     pub series: Option<SeriesMessage>,
+    /// the `/stages` report (a `StageReport` as JSON) of the stage this frame ends, when it
+    /// ends one (its `steps` is the frame's step); filled in by the trajectory reader
+    pub stage_end: Option<serde_json::Value>,
 }
 
 fn flatten(v: &[glam::DVec3]) -> Vec<f64> {
@@ -233,13 +253,24 @@ impl Frame {
                 velocities: flatten(&p.velocity),
                 angular_velocities: flatten(&p.angular_velocity),
                 radii: p.radius.clone(),
+                forces: flatten(&p.force),
+                stresses: sim
+                    .grain_stresses()
+                    .iter()
+                    .flat_map(|s| {
+                        let sym = |r: usize, c: usize| 0.5 * (s.col(c)[r] + s.col(r)[c]);
+                        [sym(0, 0), sym(1, 1), sym(2, 2), sym(1, 2), sym(0, 2), sym(0, 1)]
+                    })
+                    .collect(),
                 generation: p.state.iter().map(|s| u32::from(s.generation)).collect(),
                 parent_ids: p.parent.clone(),
                 cell_lo: sim.cell.lo.to_array(),
                 cell_lengths: sim.cell.lengths().to_array(),
+                cell_tilts: sim.cell.tilts().to_array(),
             },
             contacts: ContactMessage { step, time, pairs, normal_force, bond_state },
             bonds: Some(bonds),
+            stage_end: None,
             series: Some(SeriesMessage {
                 step,
                 time,
@@ -276,22 +307,13 @@ impl Frame {
     /// normal force (N) and the bond state code.
     pub fn contact_geometry(&self) -> Vec<ContactGeometry> {
         let index: HashMap<u64, usize> = self.particles.ids.iter().enumerate().map(|(i, id)| (*id, i)).collect();
-        let l = self.particles.cell_lengths;
         let c = &self.contacts;
         c.pairs
             .chunks_exact(2)
             .enumerate()
             .filter_map(|(k, pair)| {
                 let (&a, &b) = (index.get(&pair[0])?, index.get(&pair[1])?);
-                let (xa, xb) = (self.position(a), self.position(b));
-                let mut branch = [0.0; 3];
-                for d in 0..3 {
-                    let mut x = xb[d] - xa[d];
-                    if l[d] > 0.0 {
-                        x -= l[d] * (x / l[d]).round();
-                    }
-                    branch[d] = x;
-                }
+                let branch = self.branch(a, b);
                 Some(ContactGeometry {
                     i: a,
                     j: b,
@@ -320,17 +342,40 @@ impl Frame {
 
     /// From particle i to particle j, minimum periodic image, m.
     pub fn branch(&self, i: usize, j: usize) -> [f64; 3] {
-        let l = self.particles.cell_lengths;
         let (xa, xb) = (self.position(i), self.position(j));
-        let mut branch = [0.0; 3];
-        for d in 0..3 {
-            let mut x = xb[d] - xa[d];
-            if l[d] > 0.0 {
-                x -= l[d] * (x / l[d]).round();
-            }
-            branch[d] = x;
-        }
-        branch
+        self.minimum_image([xb[0] - xa[0], xb[1] - xa[1], xb[2] - xa[2]])
+    }
+
+    /// The cell's edge vectors a, b, c (the columns of H), m.
+    pub fn cell_edges(&self) -> [[f64; 3]; 3] {
+        let [lx, ly, lz] = self.particles.cell_lengths;
+        let [xy, xz, yz] = self.particles.cell_tilts;
+        [[lx, 0.0, 0.0], [xy, ly, 0.0], [xz, yz, lz]]
+    }
+
+    /// The cell's corners `lo + H s`, s ∈ {0, 1}³, bit k of the corner's index being s_k, m.
+    pub fn cell_corners(&self) -> [[f64; 3]; 8] {
+        let lo = self.particles.cell_lo;
+        let [a, b, c] = self.cell_edges();
+        std::array::from_fn(|corner| {
+            let s = [corner & 1, (corner >> 1) & 1, (corner >> 2) & 1].map(|b| b as f64);
+            std::array::from_fn(|k| lo[k] + s[0] * a[k] + s[1] * b[k] + s[2] * c[k])
+        })
+    }
+
+    /// The minimum periodic image of a separation `d` in the (possibly sheared) cell: `d − H
+    /// round(H⁻¹ d)`, the fractional coordinates by back substitution on the
+    /// upper-triangular H as the engine computes them (`PeriodicCell::minimum_image`). An
+    /// axis of zero length is not periodic.
+    pub fn minimum_image(&self, d: [f64; 3]) -> [f64; 3] {
+        let [lx, ly, lz] = self.particles.cell_lengths;
+        let [xy, xz, yz] = self.particles.cell_tilts;
+        let over = |x: f64, l: f64| if l > 0.0 { x / l } else { 0.0 };
+        let z = over(d[2], lz);
+        let y = over(d[1] - yz * z, ly);
+        let x = over(d[0] - xy * y - xz * z, lx);
+        let (nx, ny, nz) = (x.round(), y.round(), z.round());
+        [d[0] - lx * nx - xy * ny - xz * nz, d[1] - ly * ny - yz * nz, d[2] - lz * nz]
     }
 
     /// [`Frame::grain_pressure_of`] with this frame's contacts.
@@ -358,6 +403,11 @@ impl Frame {
         sum.iter().zip(r).map(|(s, &ri)| s / (4.0 * std::f64::consts::PI * ri.powi(3))).collect()
     }
 }
+
+/// The 12 edges of the cell's outline as pairs of [`Frame::cell_corners`] indices (corners that
+/// differ in one bit).
+pub const CELL_EDGES: [[usize; 2]; 12] =
+    [[0, 1], [0, 2], [0, 4], [1, 3], [1, 5], [2, 3], [2, 6], [3, 7], [4, 5], [4, 6], [5, 7], [6, 7]];
 
 /// One contact of a frame in particle indices.
 #[derive(Clone, Copy, Debug)]
@@ -408,6 +458,7 @@ mod tests {
             },
             bonds: None,
             series: None,
+            stage_end: None,
         };
         let p = frame.grain_pressure();
         let lever = radius - overlap / 2.0;
@@ -471,6 +522,7 @@ mod tests {
             },
             bonds: None,
             series: None,
+            stage_end: None,
         };
         let c = frame.contact_geometry();
         assert_eq!(c.len(), 1);

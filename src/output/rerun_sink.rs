@@ -11,7 +11,7 @@
 //! * `/pack/bonds` — `LineStrips3D` of cemented pairs, class id = bond state (annotation
 //!   context: intact, broken at centre, at contact edge, at cement edge); empty without cement;
 //! * `/pack/crushed` — `Points3D` of crushed grains (generation > 0); empty when none;
-//! * `/pack/cell` — the periodic cell, a wireframe `Boxes3D`;
+//! * `/pack/cell` — the periodic cell's outline, 12 `LineStrips3D` edges (sheared with the cell);
 //! * `/plots/pressure/MPa`, `/plots/porosity`, `/plots/coordination/{all,mechanical}`,
 //!   `/plots/damage/{crushed_grains,broken_bonds}`, `/plots/energy/{kinetic,elastic}_J`,
 //!   `/plots/unbalanced_force` — `Scalars`;
@@ -22,7 +22,7 @@
 //! plots. Large packs: `max_contacts` keeps the strongest contacts of a frame (all grains are
 //! always drawn: a point batch is cheap), and `view --every K` skips frames.
 
-use super::frame::{BondState, ContactGeometry, Frame};
+use super::frame::{BondState, ContactGeometry, Frame, CELL_EDGES};
 use super::viewer_options::{ColorBy, Destination, ViewerOptions};
 use anyhow::Context;
 use plotters::style::colors::colormaps::{ColorMap, ViridisRGB};
@@ -232,17 +232,13 @@ impl RerunSink {
                 .with_colors(crushed.iter().map(|&i| generation_color(p.generation[i]))),
         )?;
         self.log_network(f, network, &positions)?;
-        let [lx, ly, lz] = p.cell_lengths.map(|x| x * MM);
-        let [x0, y0, z0] = p.cell_lo.map(|x| x * MM);
+        // the outline's 12 edges (a sheared cell drawn sheared)
+        let corners = f.cell_corners().map(|c| c.map(|x| (x * MM) as f32));
         rec.log(
             "/pack/cell",
-            &rerun::Boxes3D::from_centers_and_half_sizes(
-                [[(x0 + lx / 2.0) as f32, (y0 + ly / 2.0) as f32, (z0 + lz / 2.0) as f32]],
-                [[(lx / 2.0) as f32, (ly / 2.0) as f32, (lz / 2.0) as f32]],
-            )
-            .with_colors([rerun::Color::from_rgb(200, 200, 200)])
-            .with_fill_mode(rerun::FillMode::MajorWireframe)
-            .with_radii([rerun::components::Radius::new_ui_points(1.0)]),
+            &rerun::LineStrips3D::new(CELL_EDGES.iter().map(|[a, b]| [corners[*a], corners[*b]]))
+                .with_colors([rerun::Color::from_rgb(200, 200, 200)])
+                .with_radii([rerun::components::Radius::new_ui_points(1.0)]),
         )?;
         if let Some(s) = &f.series {
             let scalar = |path: &str, v: f64| rec.log(path, &rerun::Scalars::single(v));

@@ -190,7 +190,14 @@ fn decode_frames(
                 }
             }
             "/bond_events" => info.bond_events.push(serde_json::from_slice(&m.data).with_context(what)?),
-            "/stages" => info.stages.push(serde_json::from_slice(&m.data).with_context(what)?),
+            "/stages" => {
+                let report: serde_json::Value = serde_json::from_slice(&m.data).with_context(what)?;
+                // the stage's last frame comes right before its report, with the same step
+                if let Some(f) = current.as_mut().filter(|f| report["steps"].as_u64() == Some(f.particles.step)) {
+                    f.stage_end = Some(report.clone());
+                }
+                info.stages.push(report);
+            }
             _ => {}
         }
     }
@@ -248,6 +255,7 @@ mod tests {
                     elastic_energy: if touching { 1.0 } else { f64::NEG_INFINITY },
                     ..Default::default()
                 }),
+                stage_end: None,
             };
             sink.write_frame(&frame);
         }
@@ -269,7 +277,16 @@ mod tests {
         assert!(ufr[0].is_nan() && ufr[1] == 0.5, "{ufr:?}");
         // and the export writes every frame and the .pvd
         let out = dir.path().join("vtk");
-        assert_eq!(crate::output::vtk::export(&path, &out, true).unwrap(), 2);
+        assert_eq!(
+            crate::output::vtk::export(
+                &path,
+                &out,
+                crate::output::vtk::ExportOptions { quiet: true, ..Default::default() }
+            )
+            .unwrap()
+            .frames,
+            2
+        );
         assert!(out.join("trajectory.pvd").is_file() && out.join("frame_00001.vtu").is_file());
     }
 
