@@ -70,6 +70,7 @@ fn cement_bench_pack(sim: &mut Simulation, b: &BenchPhysics, fidelity: Fidelity)
         model: &model,
         restitution: b.restitution,
         time_step_safety: 1.0,
+        after_failure: Default::default(),
     };
     let report = engine::cementation::cement(sim, &spec).map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(

@@ -22,12 +22,35 @@ use std::collections::HashMap;
 /// "No bond" in [`NeighborList::bond`].
 pub const NO_BOND: u32 = u32::MAX;
 
-/// A cement: what its bonds yield by.
+/// A cement: what its bonds yield by, and what is left of a bond whose cement yielded.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Cement {
     /// a label for outputs (e.g. "epoxy")
     pub name: String,
     pub criterion: YieldCriterion,
+    /// what a yielded bond becomes (default: a Hertz–Mindlin contact)
+    #[serde(default)]
+    pub after_failure: AfterFailure,
+}
+
+/// What a bond becomes once its cement yields.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "model", rename_all = "snake_case")]
+pub enum AfterFailure {
+    /// The cement is gone from the mechanics: the pair is an ordinary Hertz–Mindlin contact
+    /// from its current overlap, zero shear history (PFC's parallel bond, LIGGGHTS' bond
+    /// forks).
+    #[default]
+    Contact,
+    /// The cracked cement stays between the grains, confined (Dvorkin & Yin 1995, Fig. 8:
+    /// "the grains stayed intact with the failure being localized within the epoxy"): it
+    /// carries compression with the bond's normal stiffness and traction profile, no tension
+    /// (the pair opens at zero normal force and closes again where it opened), shear only by
+    /// Coulomb friction `|F_s| ≤ μ F_n` on the crack, and no twisting or bending moment.
+    Confined {
+        /// Coulomb coefficient of the crack
+        friction: f64,
+    },
 }
 
 /// The yield candidate points of a bond with their tractions per unit load
@@ -198,6 +221,10 @@ pub struct Bonds {
     pub owner_is_lo: Vec<bool>,
     /// false once broken (until the next rebuild drops it)
     pub alive: Vec<bool>,
+    /// the cement yielded and stays as confined, cracked cement ([`AfterFailure::Confined`]):
+    /// the bond stays in the pair loop with its cracked law; its failure is in `broken`
+    #[serde(default)]
+    pub cracked: Vec<bool>,
     pub stiffness: Vec<BondStiffness>,
     /// viscous `(γ_n, γ_s)`, kg/s
     pub damping: Vec<[f64; 2]>,
@@ -215,9 +242,24 @@ pub struct Bonds {
 }
 
 impl Bonds {
-    /// Intact bonds (not yet dropped by a rebuild, and alive).
+    /// Intact bonds (not yet dropped by a rebuild, alive, and not cracked).
     pub fn intact(&self) -> usize {
-        self.alive.iter().filter(|a| **a).count()
+        (0..self.key.len()).filter(|&b| self.is_intact(b)).count()
+    }
+
+    /// Bond `b` is alive and its cement has not yielded.
+    pub fn is_intact(&self, b: usize) -> bool {
+        self.alive[b] && !self.is_cracked(b)
+    }
+
+    /// Bond `b`'s cement yielded and stays as cracked cement.
+    pub fn is_cracked(&self, b: usize) -> bool {
+        self.cracked.get(b).copied().unwrap_or(false)
+    }
+
+    /// Cracked bonds still in the pair loop.
+    pub fn cracked_count(&self) -> usize {
+        (0..self.key.len()).filter(|&b| self.alive[b] && self.is_cracked(b)).count()
     }
 
     pub fn len(&self) -> usize {
@@ -252,6 +294,8 @@ impl Bonds {
             self.slot.push(u32::MAX);
             self.owner_is_lo.push(true);
             self.alive.push(true);
+            self.cracked.resize(self.key.len() - 1, false);
+            self.cracked.push(false);
             self.stiffness.push(b.stiffness);
             self.damping.push(b.damping);
             self.preload.push(b.preload);
@@ -302,6 +346,7 @@ impl Bonds {
         }
         let index: HashMap<u64, u32> = ids.iter().enumerate().map(|(i, id)| (*id, i as u32)).collect();
         let n = ids.len();
+        self.cracked.resize(self.key.len(), false); // checkpoints from before cracked cement
         let mut placed: Vec<(u32, usize, bool)> = Vec::with_capacity(self.key.len());
         for (b, k) in self.key.iter().enumerate() {
             if !self.alive[b] {
@@ -331,6 +376,7 @@ impl Bonds {
         self.points = take(&self.points, &order);
         self.screen = take(&self.screen, &order);
         self.geometry = take(&self.geometry, &order);
+        self.cracked = take(&self.cracked, &order);
         self.slot = placed.iter().map(|p| p.0).collect();
         self.owner_is_lo = placed.iter().map(|p| p.2).collect();
         self.alive = vec![true; order.len()];
@@ -347,19 +393,45 @@ impl Bonds {
         lo..hi
     }
 
-    /// Break bond `b` (detach it from its slot; the record goes to [`broken`](Self::broken)).
+    /// Break bond `b`: its record goes to [`broken`](Self::broken); a yielded cement whose
+    /// [`AfterFailure`] is `Confined` cracks (the bond stays in its slot with the cracked law,
+    /// its tangential preload folded into its shear spring, its moments released); otherwise,
+    /// and always for a crushed grain, the bond is detached from its slot (the pair is a
+    /// Hertz–Mindlin contact from the next force call). A cracked bond removed by crushing is
+    /// not recorded twice.
     pub fn break_bond(&mut self, b: usize, nl: &mut NeighborList, step: u64, time: f64, cause: BreakCause) {
         if !self.alive[b] {
             return;
         }
-        self.alive[b] = false;
-        nl.bond[self.slot[b] as usize] = NO_BOND;
+        let was_cracked = self.is_cracked(b);
+        let confined = matches!(
+            self.cements.get(self.geometry[b].cement as usize).map(|c| c.after_failure),
+            Some(AfterFailure::Confined { .. })
+        );
+        if matches!(cause, BreakCause::Yield { .. }) && confined {
+            if was_cracked {
+                return;
+            }
+            self.cracked.resize(self.key.len(), false);
+            self.cracked[b] = true;
+            let s = &mut self.state[b];
+            s.shear_force += s.preload_shear;
+            s.preload_shear = DVec3::ZERO;
+            s.twisting_moment = DVec3::ZERO;
+            s.bending_moment = DVec3::ZERO;
+        } else {
+            self.alive[b] = false;
+            nl.bond[self.slot[b] as usize] = NO_BOND;
+            if was_cracked {
+                return;
+            }
+        }
         let k = self.key[b];
         self.broken.push(BondEvent { step, time, ids: [k.lo, k.hi], cause, geometry: self.geometry[b] });
     }
 
-    /// Break every intact bond of the grains for which `gone(id)` holds (they are crushed or
-    /// removed), then drop them from the arrays.
+    /// Break every bond (intact or cracked) of the grains for which `gone(id)` holds (they are
+    /// crushed or removed), then drop them from the arrays.
     pub fn break_bonds_of(&mut self, gone: impl Fn(u64) -> bool, nl: &mut NeighborList, step: u64, time: f64) {
         for b in 0..self.key.len() {
             let k = self.key[b];
@@ -372,7 +444,7 @@ impl Bonds {
     /// The network for the outputs.
     pub fn network(&self) -> BondNetwork {
         let mut n = BondNetwork::default();
-        for b in (0..self.key.len()).filter(|b| self.alive[*b]) {
+        for b in (0..self.key.len()).filter(|&b| self.is_intact(b)) {
             let (k, g) = (self.key[b], &self.geometry[b]);
             n.ids.extend([k.lo, k.hi]);
             n.state.push(BondStatus::Intact as u8);

@@ -67,6 +67,8 @@ pub struct CementSpec<'m> {
     pub model: &'m BondModel<'m>,
     /// restitution coefficient of the bonds' viscous damping, (0, 1]
     pub restitution: f64,
+    /// what a bond becomes when its cement yields
+    pub after_failure: crate::bonds::AfterFailure,
     /// not used for bonds any more (their step is [`BONDED_STEP_FRACTION`] of the network's
     /// critical step); kept for callers that set it
     pub time_step_safety: f64,
@@ -537,7 +539,11 @@ pub fn cement(sim: &mut Simulation, spec: &CementSpec) -> Result<CementReport, C
     let separated = bonds.iter().filter(|b| b.geometry.gap > 0.0).count();
     report.mean_gap_ratio = if separated > 0 { sum_h / separated as f64 } else { 0.0 };
     report.porosity_with_cement = report.porosity - report.cement_volume_deposited / cell_volume;
-    sim.bonds.cements.push(Cement { name: spec.name.clone(), criterion: spec.criterion });
+    sim.bonds.cements.push(Cement {
+        name: spec.name.clone(),
+        criterion: spec.criterion,
+        after_failure: spec.after_failure,
+    });
     sim.add_bonds(bonds).map_err(CementError::Invalid)?;
     report.network_critical_step =
         bonded_network_critical_step(sim) * damped_step_factor(spec.restitution, sim.options.local_damping);

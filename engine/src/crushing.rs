@@ -113,7 +113,12 @@ pub fn surface_loads(sim: &Simulation, poisson: f64) -> Vec<SurfaceLoad> {
                     bonds.preload[b],
                     g.contact_radius,
                     g.cement_radius,
-                    bonds.state[b].normal_force,
+                    // cracked cement carries no tension: its total normal load is ≥ 0
+                    if bonds.is_cracked(b) {
+                        bonds.state[b].normal_force.max(-bonds.preload[b])
+                    } else {
+                        bonds.state[b].normal_force
+                    },
                     g.inner_load_fraction,
                     g.contact_edge_traction,
                 )

@@ -16,7 +16,7 @@
 use crate::bonds::{BondGeometry, Cement, YieldPoints, NO_BOND};
 use crate::cell::VelocityGradient;
 use crate::contact::bond::{
-    bond_force, bond_force_with, spin_angle, BondInput, BondState, BondStiffness, PairRotation,
+    bond_force, bond_force_with, spin_angle, BondInput, BondState, BondStiffness, Crack, PairRotation,
 };
 use crate::contact::{rolling, HertzMindlin, PairConstants, PairInput, PairOutput};
 use crate::neighbor::{PeriodicImage, PeriodicShifts};
@@ -64,6 +64,9 @@ pub struct BondView<'a> {
     pub screen: &'a [[f64; 4]],
     pub geometry: &'a [BondGeometry],
     pub cements: &'a [Cement],
+    /// bonds whose cement cracked and stays ([`crate::bonds::Bonds::cracked`]; may be
+    /// shorter than the bonds: missing entries are intact)
+    pub cracked: &'a [bool],
 }
 
 /// A bond whose cement yielded in this force call.
@@ -431,6 +434,8 @@ struct BondBatch {
     k: [[f64; BATCH]; 4],
     damping: [[f64; BATCH]; 2],
     preload: [f64; BATCH],
+    cracked: [bool; BATCH],
+    crack_friction: [f64; BATCH],
     // outputs
     force_on_i: Lanes3,
     torque_on_i: Lanes3,
@@ -481,6 +486,8 @@ impl BondBatch {
             k: [[0.0; BATCH]; 4],
             damping: [[0.0; BATCH]; 2],
             preload: [0.0; BATCH],
+            cracked: [false; BATCH],
+            crack_friction: [0.0; BATCH],
             force_on_i: Lanes3::ZERO,
             torque_on_i: Lanes3::ZERO,
             torque_on_j: Lanes3::ZERO,
@@ -510,6 +517,12 @@ impl BondBatch {
         (self.k[0][n], self.k[1][n], self.k[2][n], self.k[3][n]) = (s.normal, s.shear, s.twisting, s.bending);
         (self.damping[0][n], self.damping[1][n]) = (v.damping[b][0], v.damping[b][1]);
         self.preload[n] = v.preload[b];
+        let cracked = v.cracked.get(b).copied().unwrap_or(false);
+        self.cracked[n] = cracked;
+        self.crack_friction[n] = match v.cements[v.geometry[b].cement as usize].after_failure {
+            crate::bonds::AfterFailure::Confined { friction } if cracked => friction,
+            _ => 0.0,
+        };
         self.len += 1;
     }
 
@@ -555,6 +568,11 @@ impl BondBatch {
     }
 
     #[inline(always)]
+    fn crack(&self, b: usize) -> Crack {
+        Crack { cracked: self.cracked[b], friction: self.crack_friction[b] }
+    }
+
+    #[inline(always)]
     fn set_output(&mut self, b: usize, o: &crate::contact::bond::BondOutput) {
         self.force_on_i.set(b, o.force_on_i);
         self.torque_on_i.set(b, o.torque_on_i);
@@ -574,8 +592,17 @@ impl BondBatch {
             let mut state = self.state(b);
             let k = self.stiffness(b);
             let damping = [self.damping[0][b], self.damping[1][b]];
-            let o =
-                bond_force_with::<ADVANCE>(&mut state, &k, self.preload[b], damping, &input, dt, PairRotation::small);
+            let crack = self.crack(b);
+            let o = bond_force_with::<ADVANCE>(
+                &mut state,
+                &k,
+                self.preload[b],
+                damping,
+                crack,
+                &input,
+                dt,
+                PairRotation::small,
+            );
             self.set_state(b, &state);
             self.set_output(b, &o);
         }
@@ -588,7 +615,7 @@ impl BondBatch {
             let mut state = self.state(b);
             let k = self.stiffness(b);
             let damping = [self.damping[0][b], self.damping[1][b]];
-            let o = bond_force(&mut state, &k, self.preload[b], damping, &input, dt, advance);
+            let o = bond_force(&mut state, &k, self.preload[b], damping, self.crack(b), &input, dt, advance);
             self.set_state(b, &state);
             self.set_output(b, &o);
         }
@@ -645,6 +672,9 @@ impl PairLoop<'_> {
                 continue;
             }
             bond_states[bond - bond_base] = batch.state(b);
+            if batch.cracked[b] {
+                continue; // its cement has failed already: no yield check
+            }
             let (l, a) =
                 ([batch.loads[0][b], batch.loads[1][b], batch.loads[2][b], batch.loads[3][b]], &v.screen[bond]);
             if l[0].abs() * a[0] + l[1] * a[1] + l[2] * a[2] + l[3] * a[3] < 1.0 {

@@ -250,7 +250,28 @@ pub fn uniform_strain_stress_change(base: &Simulation, gradient: &VelocityGradie
         let df = if b != NO_BOND {
             let s = &base.bonds.stiffness[b as usize];
             let d_fn = -s.normal * dr;
-            let d_ft = -s.shear * (dd - n * dr) - n * f_t.dot(dn);
+            let d_t = dd - n * dr;
+            // cracked cement at its Coulomb cap and loading further slides, as a Hertz contact
+            let cap = match base.bonds.cements[base.bonds.geometry[b as usize].cement as usize].after_failure {
+                crate::bonds::AfterFailure::Confined { friction } if base.bonds.is_cracked(b as usize) => {
+                    Some(friction)
+                }
+                _ => None,
+            };
+            let sliding = cap.filter(|mu| {
+                let spring = base.bonds.state[b as usize].shear_force.length();
+                let elastic = f_n; // at rest: no damping
+                spring >= mu * elastic * (1.0 - 1e-9)
+                    && spring > 0.0
+                    && -s.shear * f_t.dot(d_t) / f_t.length().max(f64::MIN_POSITIVE) > mu * d_fn
+            });
+            let d_ft = match sliding {
+                Some(mu) => {
+                    let t = f_t / f_t.length();
+                    mu * d_fn * t - s.shear * (d_t - t * t.dot(d_t)) - n * f_t.dot(dn)
+                }
+                None => -s.shear * d_t - n * f_t.dot(dn),
+            };
             d_fn * n + f_n * dn + d_ft
         } else {
             let (ri, rj) = (p.radius[i], p.radius[j]);

@@ -631,6 +631,7 @@ impl Simulation {
                 screen: &bonds.screen,
                 geometry: &bonds.geometry,
                 cements: &bonds.cements,
+                cracked: &bonds.cracked,
             },
         };
         let mut yielded: Vec<YieldEvent> = Vec::new();
@@ -857,7 +858,13 @@ impl Simulation {
                 let (b, bonds) = (b as usize, &self.bonds);
                 let g = &bonds.geometry[b];
                 elastic += g.formed_energy
-                    + bond_energy(&bonds.state[b], &bonds.stiffness[b], bonds.preload[b], g.formed_distance);
+                    + bond_energy(
+                        &bonds.state[b],
+                        &bonds.stiffness[b],
+                        bonds.preload[b],
+                        g.formed_distance,
+                        bonds.is_cracked(b),
+                    );
                 continue;
             }
             let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);

@@ -9,7 +9,7 @@ use contact_laws::properties::{BondGeometry as LawGeometry, BondProperties};
 use contact_laws::table::{ContactTable, TableKey};
 use contact_laws::yield_check::{check_cement_at, BondLoads, BondOutcome, YieldCriterion, YieldLocation};
 use contact_laws::{solve, CementedContact, Elastic, Geometry, Mode, SolverOptions};
-use engine::bonds::{BreakCause, Cement};
+use engine::bonds::{AfterFailure, BreakCause, Cement};
 use engine::cementation::form_bond;
 use engine::contact::HertzMindlin;
 use engine::{Pack, PeriodicCell, Simulation};
@@ -104,7 +104,7 @@ fn bonded_pair_with(
     let props = model.bond(&lg, &mut Vec::new()).unwrap();
     let (i, j) = (index(&sim, 1), index(&sim, 2));
     let bond = form_bond(&sim, &sim.pair_history(), i, j, &lg, &props, 1.0, 0);
-    sim.bonds.cements.push(Cement { name: "test".into(), criterion });
+    sim.bonds.cements.push(Cement { name: "test".into(), criterion, after_failure: Default::default() });
     sim.add_bonds(vec![bond]).unwrap();
     (sim, props, contact)
 }
@@ -445,4 +445,56 @@ fn grain_stresses_of_a_bonded_pair_split_its_branch_vector() {
     assert!(norm(s[i] - s[j]) < 1e-9 * norm(s[i]), "equal grains share the branch equally");
     let trace = s[i].x_axis.x + s[i].y_axis.y + s[i].z_axis.z;
     assert!(trace < 0.0 && force.y.abs() > 0.0, "tension: trace {trace}, force {force}");
+}
+
+/// `after_failure = "confined"`: a bond whose cement yielded stays as cracked cement. It is
+/// recorded once as broken; in compression it keeps the bond's normal stiffness (the contact
+/// law's, not Hertz's); pulled apart it carries no tension and stops being a contact, and it
+/// closes again at the distance where it opened; sheared it slides at μ F_n; it carries no
+/// twisting or bending moment.
+#[test]
+fn cracked_confined_cement_carries_compression_and_friction_only() {
+    let mu = 0.4;
+    let (mut sim, props, _) = bonded_pair(Kind::Precompacted, epoxy(), Fidelity::Exact);
+    sim.bonds.cements[0].after_failure = AfterFailure::Confined { friction: mu };
+    let cause = BreakCause::Yield {
+        location: YieldLocation::ContactEdge,
+        failure: contact_laws::yield_check::FailureMode::Compression,
+        stress_ratio: 1.0,
+    };
+    sim.bonds.break_bond(0, &mut sim.neighbors, 0, 0.0, cause);
+    sim.bonds.break_bond(0, &mut sim.neighbors, 0, 0.0, cause); // a second yield is no new failure
+    assert_eq!((sim.bonds.intact(), sim.bonds.cracked_count(), sim.bond_events().len()), (0, 1, 1));
+    // grain 1 sits at −x of grain 2 and every motion is along x, so the normal stays −x
+    let normal = |f: DVec3| -f.x;
+    // compression: the bond's normal stiffness (2 increments to skip the first step's preload)
+    let du = 1e-11;
+    let f0 = normal(drive(&mut sim, DVec3::ZERO, DVec3::ZERO, DVec3::ZERO).0);
+    let f1 = normal(drive(&mut sim, DVec3::new(-du, 0.0, 0.0), DVec3::ZERO, DVec3::ZERO).0);
+    let k_n = props.normal.contact_stiffness;
+    assert!(((f1 - f0) / du / k_n - 1.0).abs() < 1e-6, "slope {} vs k_n {k_n}", (f1 - f0) / du);
+    // pull apart past zero force: no tension, no contact
+    let opening = (f1 / k_n) * 1.5;
+    let (f, t) = drive(&mut sim, DVec3::new(opening, 0.0, 0.0), DVec3::new(30.0, -10.0, 5.0), DVec3::ZERO);
+    assert_eq!((f, t), (DVec3::ZERO, DVec3::ZERO), "an open crack carries nothing");
+    assert_eq!(sim.measures().contacts, 0);
+    // close it again by the same amount: the force it had before opening
+    let f2 = normal(drive(&mut sim, DVec3::new(-opening, 0.0, 0.0), DVec3::ZERO, DVec3::ZERO).0);
+    assert!((f2 / f1 - 1.0).abs() < 1e-6, "{f2} vs {f1}");
+    // shear far past the cap: the tangential force is μ F_n
+    let mut f = DVec3::ZERO;
+    for _ in 0..200 {
+        f = drive(&mut sim, DVec3::new(0.0, 2e-9, 0.0), DVec3::ZERO, DVec3::ZERO).0;
+    }
+    let n = (sim.particles.position[index(&sim, 1)] - sim.particles.position[index(&sim, 2)]).normalize();
+    let f_n = f.dot(n);
+    let f_t = (f - f_n * n).length();
+    assert!(f_n > 0.0 && (f_t / (mu * f_n) - 1.0).abs() < 1e-9, "F_t {f_t} vs μF_n {}", mu * f_n);
+    // spinning one grain about the normal puts no twisting moment on the pair (the torque is
+    // the shear force's arm alone, normal to n), and it stores none
+    let (_, torque) = drive(&mut sim, DVec3::ZERO, DVec3::new(100.0, 0.0, 0.0), DVec3::ZERO);
+    assert!(torque.dot(n).abs() < 1e-12 * f_n * R, "twisting moment {}", torque.dot(n));
+    let s = &sim.bonds.state[0];
+    assert_eq!((s.twisting_moment, s.bending_moment), (DVec3::ZERO, DVec3::ZERO));
+    assert_eq!(sim.bond_events().len(), 1, "cracked cement does not yield again");
 }

@@ -413,6 +413,12 @@ fn cement_stage(
         model: &model,
         restitution: scene.material.restitution,
         time_step_safety: scene.time.safety,
+        after_failure: match c.after_failure {
+            crate::stage::AfterFailureChoice::Contact => engine::bonds::AfterFailure::Contact,
+            crate::stage::AfterFailureChoice::Confined => {
+                engine::bonds::AfterFailure::Confined { friction: c.crack_friction.unwrap_or(scene.material.friction) }
+            }
+        },
     };
     let report = engine::cementation::cement(&mut state.sim, &spec)
         .map_err(|e| RunError::Cement { stage: number, message: e.to_string() })?;
@@ -788,7 +794,7 @@ fn probe_stage(
             let cement = contact_laws::Elastic::new(c.shear_modulus, c.poisson);
             let cb = 2.0 * intact as f64 / n;
             let alphas: Vec<f64> = (0..sim.bonds.len())
-                .filter(|&b| sim.bonds.alive[b])
+                .filter(|&b| sim.bonds.is_intact(b))
                 .map(|b| sim.bonds.geometry[b].cement_radius / sim.bonds.geometry[b].equivalent_radius)
                 .collect();
             let alpha = alphas.iter().sum::<f64>() / alphas.len() as f64;

@@ -6,7 +6,7 @@
 //! | `strain` | `axis`, `strain`, `rate`, `lateral = "oedometric" \| "triaxial"`, `lateral_stress` | strain one axis at `rate` (1/s) until its strain has changed by `strain` (negative shortens); the lateral axes held at zero strain (oedometric) or at `lateral_stress` (triaxial; default the current mean lateral stress); shear stress held at zero |
 //! | `relax` | `hold = "stress" \| "strain"` | hold the stress at the start of the stage (servo) or the cell fixed until equilibrium |
 //! | `checkpoint` | `file` (default `stage_N.ckpt`) | write a checkpoint of the run to `DIR/file` |
-//! | `cement` | cement moduli (`bulk_modulus` + `shear_modulus`, …), `volume_fraction`, `strength = { criterion = …, … }`, `strength_source`, `distribution`, `fidelity`, `table_resolution` | deposit cement on the current contacts and narrow gaps: they become bonds (`engine::cementation`) |
+//! | `cement` | cement moduli (`bulk_modulus` + `shear_modulus`, …), `volume_fraction`, `strength = { criterion = …, … }`, `strength_source`, `distribution`, `fidelity`, `table_resolution`, `after_failure` (`contact` \| `confined`), `crack_friction` | deposit cement on the current contacts and narrow gaps: they become bonds (`engine::cementation`) |
 //! | `probe` | `strain` (default 1e-5), `modes` (default `["isotropic", "axial", "shear"]`), `relax` (default true), `unbalanced_force` (default 1e-5), `max_steps`, `fluid_modulus` + `fluid_density` (Gassmann, optional), `label` | measure K, G, Vp, Vs of the current state by small strains of both signs, affine and relaxed, with the uniform-strain sum and the closed-form theory; the state is left as it was (`engine::probe`) |
 //! | `snapshot` | `name` (default `"snapshot"`) | remember the current state |
 //! | `restore` | `name` (default `"snapshot"`) | go back to a remembered state (e.g. to cement the same precompacted pack with another cement volume) |
@@ -122,6 +122,24 @@ pub struct CementStage {
     pub strength: contact_laws::yield_check::YieldCriterion,
     /// where the strength values come from (recorded in the outputs)
     pub strength_source: String,
+    /// what a bond becomes when its cement yields: `"contact"` (default: a Hertz–Mindlin
+    /// contact) or `"confined"` (cracked cement that stays, compression and friction only;
+    /// `engine::bonds::AfterFailure`)
+    #[serde(default)]
+    pub after_failure: AfterFailureChoice,
+    /// Coulomb coefficient of cracked cement (`after_failure = "confined"`); default the
+    /// material's `friction`
+    #[serde(default)]
+    pub crack_friction: Option<f64>,
+}
+
+/// The scene's word for [`engine::bonds::AfterFailure`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AfterFailureChoice {
+    #[default]
+    Contact,
+    Confined,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -535,6 +553,22 @@ fn parse_cement(f: &mut Fields) -> Result<CementStage, SceneError> {
         }
     }
     let strength_source = f.word("strength_source", &[])?.unwrap_or_default();
+    let after_failure = match f.word("after_failure", &["contact", "confined"])?.as_deref() {
+        Some("confined") => AfterFailureChoice::Confined,
+        _ => AfterFailureChoice::Contact,
+    };
+    let crack_friction = f.quantity("crack_friction", Dimension::Dimensionless)?;
+    if let Some(mu) = crack_friction {
+        if !(mu >= 0.0 && mu.is_finite()) {
+            return Err(range(&f.key("crack_friction"), mu, "finite, ≥ 0"));
+        }
+        if after_failure != AfterFailureChoice::Confined {
+            return Err(key_error(
+                &f.key("crack_friction"),
+                "only with after_failure = \"confined\" (a failed bond is otherwise a Hertz–Mindlin contact with the material's friction)",
+            ));
+        }
+    }
     Ok(CementStage {
         name,
         shear_modulus,
@@ -545,6 +579,8 @@ fn parse_cement(f: &mut Fields) -> Result<CementStage, SceneError> {
         table_resolution: table_resolution as usize,
         strength,
         strength_source,
+        after_failure,
+        crack_friction,
     })
 }
 

@@ -83,6 +83,19 @@ impl BondState {
     }
 }
 
+/// A bond whose cement yielded and stays as confined, cracked cement
+/// ([`crate::bonds::AfterFailure::Confined`]): `cracked` selects the cracked law, `friction`
+/// is the crack's Coulomb coefficient.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Crack {
+    pub cracked: bool,
+    pub friction: f64,
+}
+
+impl Crack {
+    pub const INTACT: Crack = Crack { cracked: false, friction: 0.0 };
+}
+
 /// What the law needs of the pair this step.
 #[derive(Clone, Copy, Debug)]
 pub struct BondInput {
@@ -186,19 +199,21 @@ pub fn rotate_with_pair(v: DVec3, n_old: DVec3, n_new: DVec3, spin: f64) -> DVec
 /// moves on by `dt`; without (set-up or re-computed force calls) it is left as it was and the
 /// force is that of the current geometry with the stored increments.
 #[inline]
+#[allow(clippy::too_many_arguments)]
 pub fn bond_force(
     state: &mut BondState,
     k: &BondStiffness,
     preload: f64,
     damping: [f64; 2],
+    crack: Crack,
     input: &BondInput,
     dt: f64,
     advance: bool,
 ) -> BondOutput {
     if advance {
-        bond_force_with::<true>(state, k, preload, damping, input, dt, PairRotation::new)
+        bond_force_with::<true>(state, k, preload, damping, crack, input, dt, PairRotation::new)
     } else {
-        bond_force_with::<false>(state, k, preload, damping, input, dt, PairRotation::new)
+        bond_force_with::<false>(state, k, preload, damping, crack, input, dt, PairRotation::new)
     }
 }
 
@@ -211,12 +226,22 @@ pub fn spin_angle(input: &BondInput, dt: f64) -> f64 {
 /// [`bond_force`] with the frame rotation built by `rotation` (the engine's SIMD lanes use
 /// [`PairRotation::small`], branch-free, on batches whose spins are all small; both give the
 /// same bits there). Written without branches so that it vectorises.
+///
+/// A cracked bond (`crack.cracked`) keeps the normal law in compression only: its elastic
+/// normal force is `max(0, P + ΔF_n)` — the increment still telescopes from the distance, so
+/// the pair opens where the force reaches zero and closes there again — with no damping while
+/// open; its shear spring (the preload's shear folded in when it cracked) is capped by
+/// Coulomb, `|F_s| ≤ μ F_n`, the excess slipping (the stored spring rescaled, as in
+/// Mindlin's sliding); it carries no moments. While open its lever arm is reported as 0 (not
+/// touching: it is no contact).
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 pub fn bond_force_with<const ADVANCE: bool>(
     state: &mut BondState,
     k: &BondStiffness,
     preload: f64,
     damping: [f64; 2],
+    crack: Crack,
     input: &BondInput,
     dt: f64,
     rotation: impl Fn(DVec3, DVec3, f64) -> PairRotation,
@@ -235,15 +260,33 @@ pub fn bond_force_with<const ADVANCE: bool>(
     let v_n = v_c.dot(n);
     let v_t = v_c - v_n * n;
     let normal_increment = state.normal_force + k.normal * (state.distance - r);
+    // the cracked law: compression only, Coulomb-capped shear, no moments (selects, no branches)
+    let elastic_normal = preload + normal_increment;
+    let open = crack.cracked && elastic_normal <= 0.0;
+    let elastic_normal = if crack.cracked { elastic_normal.max(0.0) } else { elastic_normal };
+    let keep_moments = if crack.cracked { 0.0 } else { 1.0 };
+    let damping = if open { [0.0, 0.0] } else { damping };
+    let f_n = elastic_normal - damping[0] * v_n;
     if ADVANCE {
         shear -= k.shear * v_t * dt;
         let w = input.omega_i - input.omega_j;
         let w_n = w.dot(n);
         twist -= k.twisting * w_n * dt * n;
         bending -= k.bending * (w - w_n * n) * dt;
+        twist *= keep_moments;
+        bending *= keep_moments;
+    }
+    // Coulomb on the crack, as the engine's Hertz–Mindlin (LIGGGHTS): the elastic part tested
+    // against μ|F_n|; sliding, the spring is scaled onto the cone and carries no damping
+    let cap = crack.friction * f_n.abs();
+    let length = shear.length();
+    let sliding = crack.cracked && length > cap;
+    let shear_sliding = shear * if length > 0.0 { cap / length } else { 0.0 };
+    if ADVANCE {
+        let stored = if sliding { shear_sliding } else { shear };
         *state = BondState {
             normal_force: normal_increment,
-            shear_force: shear,
+            shear_force: stored,
             twisting_moment: twist,
             bending_moment: bending,
             preload_shear,
@@ -251,16 +294,15 @@ pub fn bond_force_with<const ADVANCE: bool>(
             distance: r,
         };
     }
-    let f_n = preload + normal_increment - damping[0] * v_n;
-    let f_t = preload_shear + shear - damping[1] * v_t;
+    let f_t = if sliding { preload_shear + shear_sliding } else { preload_shear + shear - damping[1] * v_t };
     let arm = n.cross(f_t);
-    let moment = twist + bending;
+    let moment = (twist + bending) * keep_moments;
     BondOutput {
         force_on_i: f_n * n + f_t,
         torque_on_i: -c_i * arm + moment,
         torque_on_j: -c_j * arm - moment,
         normal_force: f_n,
-        c_i,
+        c_i: if open { 0.0 } else { c_i },
         loads: [normal_increment, shear.length(), twist.length(), bending.length()],
     }
 }
@@ -268,8 +310,16 @@ pub fn bond_force_with<const ADVANCE: bool>(
 /// Elastic energy of a bond (J): its springs `F²/2k` per mode, plus the work of the constant
 /// preload `P (r_0 − r)` from the distance `r_0` at cementation (the Hertz energy stored at
 /// cementation is the caller's constant).
-pub fn bond_energy(state: &BondState, k: &BondStiffness, preload: f64, formed_distance: f64) -> f64 {
+///
+/// A cracked bond stores `max(0, P + ΔF_n)²/2k_n − P²/2k_n` in its normal spring (equal to the
+/// intact `ΔF_n²/2k_n + P(r_0 − r)` while in compression, so cracking changes no energy) and
+/// `F_s²/2k_s` in its shear spring.
+pub fn bond_energy(state: &BondState, k: &BondStiffness, preload: f64, formed_distance: f64, cracked: bool) -> f64 {
     let spring = |f: f64, k: f64| if k > 0.0 { 0.5 * f * f / k } else { 0.0 };
+    if cracked {
+        return spring((preload + state.normal_force).max(0.0), k.normal) - spring(preload, k.normal)
+            + spring(state.shear_force.length(), k.shear);
+    }
     spring(state.normal_force, k.normal)
         + spring(state.shear_force.length(), k.shear)
         + spring(state.twisting_moment.length(), k.twisting)
@@ -298,7 +348,16 @@ mod tests {
     fn normal_force_is_the_stiffness_times_the_approach() {
         let d0 = DVec3::new(1.99e-4, 0.0, 0.0);
         let mut s = at_rest(d0);
-        let o = bond_force(&mut s, &stiff(), 0.3, [0.0; 2], &input(d0 + DVec3::new(1e-9, 0.0, 0.0)), 1e-8, true);
+        let o = bond_force(
+            &mut s,
+            &stiff(),
+            0.3,
+            [0.0; 2],
+            Crack::INTACT,
+            &input(d0 + DVec3::new(1e-9, 0.0, 0.0)),
+            1e-8,
+            true,
+        );
         assert!((o.normal_force - (0.3 - 2e6 * 1e-9)).abs() < 1e-12);
         assert!((o.force_on_i.x - o.normal_force).abs() < 1e-15);
         assert_eq!(o.loads[0], s.normal_force);
@@ -314,7 +373,7 @@ mod tests {
         i.v_rel = DVec3::new(0.0, 1e-3, 0.0);
         i.omega_i = DVec3::new(10.0, 0.0, 20.0);
         let dt = 1e-8;
-        let o = bond_force(&mut s, &stiff(), 0.0, [0.0; 2], &i, dt, true);
+        let o = bond_force(&mut s, &stiff(), 0.0, [0.0; 2], Crack::INTACT, &i, dt, true);
         // the contact point also moves by −c_i ω_i × n: (20 ẑ × x̂) c_i = 20 c_i ŷ
         let v_t = 1e-3 - 20.0 * 1e-4;
         assert!((s.shear_force.y + 1e6 * v_t * dt).abs() < 1e-18, "{}", s.shear_force);
