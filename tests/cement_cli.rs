@@ -136,6 +136,13 @@ fn bad_cement_stages_exit_2_naming_the_key() {
         ("fidelity = \"table\"", "fidelity = \"exactish\"", "stage[3].fidelity"),
         ("tensile_strength = \"60 MPa\", ", "", "stage[3].strength.tensile_strength"),
         ("criterion = \"strength_triple\"", "criterion = \"von_mises\"", "stage[3].strength.criterion"),
+        ("fidelity = \"table\"", "fidelity = \"table\"\nafter_failure = \"gone\"", "stage[3].after_failure"),
+        ("fidelity = \"table\"", "fidelity = \"table\"\ncrack_friction = 0.5", "stage[3].crack_friction"),
+        (
+            "fidelity = \"table\"",
+            "fidelity = \"table\"\nafter_failure = \"confined\"\ncrack_friction = -0.1",
+            "stage[3].crack_friction",
+        ),
     ] {
         assert!(base.contains(from), "{from}");
         let scene = dir.join("s.toml");

@@ -9,7 +9,10 @@
 //! the arrays by slot, so the bonds of a block of the pair loop are a contiguous range and the
 //! blocks of a phase update disjoint bond states. A bond that breaks is detached from its slot
 //! at once (the pair is a Hertz–Mindlin contact from the next force call) and dropped from the
-//! arrays at the next rebuild; its record stays in [`Bonds::broken`].
+//! arrays at the next rebuild; its record stays in [`Bonds::broken`]. With a cement whose
+//! [`AfterFailure`] is `Confined`, a bond whose cement yields instead *cracks*: it is recorded
+//! in [`Bonds::broken`] the same way but stays in its slot with the cracked law (compression
+//! and friction only, [`crate::contact::bond`]) until one of its grains is crushed.
 
 use crate::contact::bond::{BondState, BondStiffness};
 use crate::neighbor::{owns, NeighborList};

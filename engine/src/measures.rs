@@ -34,6 +34,10 @@ pub struct StateMeasures {
     pub bonds: usize,
     /// bonds broken so far
     pub broken_bonds: usize,
+    /// of the broken bonds, those whose cracked cement stays between the grains and carries
+    /// compression (`after_failure = "confined"`)
+    #[serde(default)]
+    pub cracked_bonds: usize,
 }
 
 pub(crate) fn mat_to_array(m: DMat3) -> [[f64; 3]; 3] {

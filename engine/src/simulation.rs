@@ -897,6 +897,7 @@ impl Simulation {
             volume,
             bonds: self.bonds.intact(),
             broken_bonds: self.bonds.broken.len(),
+            cracked_bonds: self.bonds.cracked_count(),
         }
     }
 

@@ -52,6 +52,10 @@ pub struct CurvePoint {
     pub bonds: usize,
     /// bonds broken so far
     pub broken_bonds: usize,
+    /// of those, bonds whose cracked cement stays and carries compression
+    /// (`after_failure = "confined"`)
+    #[serde(default)]
+    pub cracked_bonds: usize,
     /// original grains crushed so far
     #[serde(default)]
     pub crushed_grains: usize,
@@ -987,6 +991,7 @@ fn measured_point(
         contacts: m.contacts,
         bonds: m.bonds,
         broken_bonds: m.broken_bonds,
+        cracked_bonds: m.cracked_bonds,
         particles: sim.particles.len(),
         steps: sim.step_count,
         time: sim.time,

@@ -9,7 +9,10 @@
 //! cement set, as a constant preload along the current normal; every increment goes through
 //! the bond law. Adding Hertz's tangent stiffness on top would count the contact zone twice.
 //! When the bond breaks the pair is an ordinary Hertz–Mindlin contact again, from its current
-//! overlap (zero shear history).
+//! overlap (zero shear history) — unless its cement stays as confined, cracked cement
+//! (`after_failure = "confined"`, [`Crack`]): then the bond law goes on in compression only,
+//! with Coulomb friction on the crack and no moments, and the direct contact is still inside
+//! its normal stiffness.
 //!
 //! **Increments** (over one step, `c_i = R_i − δ/2` the lever arms as for Hertz–Mindlin):
 //! * normal: `ΔF_n = k_n (r_prev − r)` from the change of the centre distance (compression
