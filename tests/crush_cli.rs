@@ -88,3 +88,57 @@ fn crushing_is_bit_identical_across_threads_and_a_restart() {
     assert_eq!(finals[0], finals[1], "1 and 2 threads");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The paper's Fig. 8 in short (250 grains, σ0 = 2.0 GPa so that grains crush within a short
+/// run, 20 → 50 MPa; measured once: confined 2 → 2 crushed grains in 5 s, removed 2 → 16 in
+/// 26 s): the shipped crush-epoxy scene, whose failed cement stays
+/// confined between the grains, keeps its grains intact while its cement fails (at the centre
+/// or the contact edge, soft cement), whereas the same pack with the failed cement removed
+/// (`after_failure = "contact"`) crushes like the uncemented one.
+#[test]
+fn cemented_grains_stay_intact_while_the_cement_fails() {
+    let dir = tmpdir("fig8short");
+    let text = std::fs::read_to_string(root().join("scenarios/crush-epoxy.toml")).unwrap();
+    let (before, after) = text.split_once("characteristic_strength = ").unwrap();
+    let after = after.split_once('\n').unwrap().1;
+    let mut text = format!("{before}characteristic_strength = \"2.0 GPa\"\n{after}");
+    for p in [55, 60, 65, 70, 75, 80, 85, 90, 95, 100] {
+        text = text.replace(&format!("[[stage]]\nkind = \"compact\"\npressure = \"{p} MPa\"\n\n"), "");
+    }
+    assert!(text.contains("after_failure = \"confined\"") && !text.contains("\"55 MPa\""));
+    let confined = dir.join("confined.toml");
+    std::fs::write(&confined, &text).unwrap();
+    let contact = dir.join("contact.toml");
+    std::fs::write(&contact, text.replace("after_failure = \"confined\"", "after_failure = \"contact\"")).unwrap();
+    let crushed_after_cementation = |scene: &Path, name: &str| {
+        let out = dir.join(name);
+        let o = run(scene, &out, 1, &[]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let s = json(&out.join("summary.json"));
+        let curve = s["curve"].as_array().unwrap();
+        let at = |p: f64| {
+            curve.iter().find(|c| (c["target_pressure"].as_f64().unwrap_or(0.0) - p).abs() < 1.0).unwrap()
+                ["crushed_grains"]
+                .as_u64()
+                .unwrap()
+        };
+        let last = curve.last().unwrap();
+        (
+            at(20e6),
+            last["crushed_grains"].as_u64().unwrap(),
+            last["broken_bonds"].as_u64().unwrap(),
+            s["bond_failures"].clone(),
+        )
+    };
+    let (c20, c50, broken, failures) = crushed_after_cementation(&confined, "confined");
+    let (r20, r50, removed_broken, _) = crushed_after_cementation(&contact, "contact");
+    assert_eq!(c20, r20, "the same history up to the cement stage");
+    // the cement fails in both, where soft cement fails
+    assert!(broken > 100 && removed_broken > 100, "{broken} {removed_broken}");
+    let soft = failures["center"].as_u64().unwrap() + failures["contact_edge"].as_u64().unwrap();
+    assert!(soft as f64 >= 0.9 * broken as f64, "{failures}");
+    // removed cement: the grains crush on; confined cracked cement: (almost) none do
+    assert!(r50 >= r20 + 5, "without the cement the pack crushes: {r20} → {r50}");
+    assert!(c50 - c20 <= (r50 - r20) / 4, "cracked cement keeps the grains intact: {c20} → {c50} vs {r20} → {r50}");
+    std::fs::remove_dir_all(&dir).ok();
+}
