@@ -26,6 +26,7 @@
 //! ```
 
 pub mod analytic;
+pub mod atomic_file;
 pub mod effective_medium;
 pub mod elliptic;
 pub mod error;

@@ -370,11 +370,8 @@ impl ContactTable {
     /// Write atomically: a temporary file in the same directory, then rename.
     pub fn save(&self, path: &Path) -> Result<(), TableError> {
         let io = |e: std::io::Error| TableError::Io { path: path.display().to_string(), source: e };
-        let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-        let mut tmp = output_tempfile(dir).map_err(io)?;
-        serde_json::to_writer(&mut tmp, self).map_err(|e| io(e.into()))?;
-        tmp.as_file().sync_all().map_err(io)?;
-        tmp.persist(path).map_err(|e| io(e.error))?;
+        crate::atomic_file::write_with(path, true, |w| serde_json::to_writer(w, self).map_err(std::io::Error::from))
+            .map_err(io)?;
         Ok(())
     }
 
@@ -763,17 +760,4 @@ fn held_out_points(key: &TableKey) -> Vec<Query> {
         }
     }
     q
-}
-
-/// A temporary file in `dir` that becomes an output file by rename: created with mode 0666
-/// less the umask, like `File::create` (tempfile's default 0600 would leave outputs unreadable
-/// to the user's group).
-fn output_tempfile(dir: &Path) -> std::io::Result<tempfile::NamedTempFile> {
-    let mut b = tempfile::Builder::new();
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        b.permissions(std::fs::Permissions::from_mode(0o666));
-    }
-    b.tempfile_in(dir)
 }

@@ -8,7 +8,6 @@ use crate::cell::PeriodicCell;
 use glam::DVec3;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use std::io::Write;
 use std::path::Path;
 
 #[derive(Clone, Debug, PartialEq)]
@@ -99,22 +98,21 @@ impl Pack {
     }
 
     pub fn write(&self, path: &Path, comment: &str) -> std::io::Result<()> {
-        let mut tmp = tempfile_in(path)?;
-        let (lo, hi) = (self.cell.lo, self.cell.lo + self.cell.lengths());
-        writeln!(tmp.1, "# box {:.17e} {:.17e} {:.17e} {:.17e} {:.17e} {:.17e}", lo.x, hi.x, lo.y, hi.y, lo.z, hi.z)?;
-        if !self.cell.is_orthorhombic() {
-            let t = self.cell.tilts();
-            writeln!(tmp.1, "# tilt {:.17e} {:.17e} {:.17e}", t.x, t.y, t.z)?;
-        }
-        writeln!(tmp.1, "# {comment}")?;
-        writeln!(tmp.1, "# id x y z radius   (SI, metres)")?;
-        for i in 0..self.positions.len() {
-            let p = self.positions[i];
-            writeln!(tmp.1, "{} {:.17e} {:.17e} {:.17e} {:.17e}", self.ids[i], p.x, p.y, p.z, self.radii[i])?;
-        }
-        tmp.1.flush()?;
-        drop(tmp.1);
-        std::fs::rename(&tmp.0, path)
+        contact_laws::atomic_file::write_with(path, false, |w| {
+            let (lo, hi) = (self.cell.lo, self.cell.lo + self.cell.lengths());
+            writeln!(w, "# box {:.17e} {:.17e} {:.17e} {:.17e} {:.17e} {:.17e}", lo.x, hi.x, lo.y, hi.y, lo.z, hi.z)?;
+            if !self.cell.is_orthorhombic() {
+                let t = self.cell.tilts();
+                writeln!(w, "# tilt {:.17e} {:.17e} {:.17e}", t.x, t.y, t.z)?;
+            }
+            writeln!(w, "# {comment}")?;
+            writeln!(w, "# id x y z radius   (SI, metres)")?;
+            for i in 0..self.positions.len() {
+                let p = self.positions[i];
+                writeln!(w, "{} {:.17e} {:.17e} {:.17e} {:.17e}", self.ids[i], p.x, p.y, p.z, self.radii[i])?;
+            }
+            Ok(())
+        })
     }
 
     /// Random loose pack of `n` spheres with radii uniform in `[r_min, r_max]` at packing
@@ -173,12 +171,6 @@ impl Pack {
         }
         Ok(Pack { cell, ids: (1..=n as u64).collect(), positions, radii })
     }
-}
-
-fn tempfile_in(path: &Path) -> std::io::Result<(std::path::PathBuf, std::io::BufWriter<std::fs::File>)> {
-    let tmp = path.with_extension("partial");
-    let f = std::fs::File::create(&tmp)?;
-    Ok((tmp, std::io::BufWriter::new(f)))
 }
 
 #[cfg(test)]

@@ -10,7 +10,6 @@
 use crate::runner::{Overrides, RunState};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
-use std::io::Write;
 use std::path::Path;
 
 pub const MAGIC: &[u8; 8] = b"CEMDEMCK";
@@ -53,20 +52,13 @@ fn digest(bytes: &[u8]) -> [u8; 32] {
 /// Write `checkpoint` to `path` atomically.
 pub fn write(path: &Path, checkpoint: &Checkpoint) -> std::io::Result<()> {
     let payload = rmp_serde::to_vec(checkpoint).map_err(std::io::Error::other)?;
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let mut tmp = output_tempfile(dir)?;
-    {
-        let mut w = std::io::BufWriter::new(tmp.as_file_mut());
+    contact_laws::atomic_file::write_with(path, true, |w| {
         w.write_all(MAGIC)?;
         w.write_all(&FORMAT_VERSION.to_le_bytes())?;
         w.write_all(&(payload.len() as u64).to_le_bytes())?;
         w.write_all(&digest(&payload))?;
-        w.write_all(&payload)?;
-        w.flush()?;
-    }
-    tmp.as_file().sync_all()?;
-    tmp.persist(path).map_err(|e| e.error)?;
-    Ok(())
+        w.write_all(&payload)
+    })
 }
 
 /// Read and verify a checkpoint.
@@ -116,17 +108,4 @@ pub fn decode(bytes: &[u8], name: &str) -> Result<Checkpoint, CheckpointError> {
         s.sim.restore_derived();
     }
     Ok(c)
-}
-
-/// A temporary file in `dir` that becomes an output file by rename: created with mode 0666
-/// less the umask, like `File::create` (tempfile's default 0600 would leave outputs unreadable
-/// to the user's group).
-fn output_tempfile(dir: &Path) -> std::io::Result<tempfile::NamedTempFile> {
-    let mut b = tempfile::Builder::new();
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        b.permissions(std::fs::Permissions::from_mode(0o666));
-    }
-    b.tempfile_in(dir)
 }

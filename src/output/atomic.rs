@@ -1,33 +1,16 @@
-//! One way to write an output file: to a temporary file in the same directory, then renamed
-//! over the target, so a reader never sees half a file and a failed write leaves no debris.
-//! Every error names the path.
+//! The CLI's output writers: [`write_with`] is the workspace's atomic writer
+//! (`contact_laws::atomic_file`: a temporary sibling renamed over the target, so a reader never
+//! sees half a file and a failed write leaves no debris) with the path in every error;
+//! [`write_via_path`] the same rename for writers that need a file name (plotters).
 
 use anyhow::Context;
 use std::io::Write;
 use std::path::Path;
 
-/// Write what `fill` produces to `path` atomically.
+/// Write what `fill` produces to `path` atomically (`contact_laws::atomic_file`, the
+/// workspace's one writer), naming the path in every error.
 pub fn write_with(path: &Path, fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> anyhow::Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let mut builder = tempfile::Builder::new();
-    // mode 0666 less the umask, like `File::create` (tempfile's default is 0600)
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        builder.permissions(std::fs::Permissions::from_mode(0o666));
-    }
-    let mut tmp = builder
-        .prefix(&format!(".{}.", path.file_name().and_then(|n| n.to_str()).unwrap_or("out")))
-        .suffix(".partial")
-        .tempfile_in(dir)
-        .with_context(|| format!("cannot write {} (temporary file in {})", path.display(), dir.display()))?;
-    {
-        let mut w = std::io::BufWriter::new(tmp.as_file_mut());
-        fill(&mut w).with_context(|| format!("cannot write {}", path.display()))?;
-        w.flush().with_context(|| format!("cannot write {}", path.display()))?;
-    }
-    tmp.persist(path).map_err(|e| anyhow::anyhow!("cannot write {}: {}", path.display(), e.error))?;
-    Ok(())
+    contact_laws::atomic_file::write_with(path, false, fill).with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// For writers that need a file name rather than a stream (plotters' bitmap backend picks the
