@@ -156,3 +156,35 @@ fn bad_cement_stages_exit_2_naming_the_key() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The same with the failed cement confined (`after_failure = "confined"`): cracked bonds stay
+/// in the pair loop, and the run is still bit-identical for 1 and 2 threads and across a
+/// restart from a checkpoint taken before they cracked.
+#[test]
+fn a_run_with_cracked_cement_is_bit_identical_across_threads_and_a_restart() {
+    let dir = tmpdir("cracked");
+    let scene = short_cement_scene(&dir);
+    let text = std::fs::read_to_string(&scene).unwrap();
+    let (before, after) = text.split_once("strength_source = ").unwrap();
+    let (source, after) = after.split_once('\n').unwrap();
+    std::fs::write(&scene, format!("{before}strength_source = {source}\nafter_failure = \"confined\"\n{after}"))
+        .unwrap();
+    let mut finals = Vec::new();
+    for threads in [1, 2] {
+        let whole = dir.join(format!("whole{threads}"));
+        let o = run(&scene, &whole, threads, &[]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let s = json(&whole.join("summary.json"));
+        let last = s["curve"].as_array().unwrap().last().unwrap().clone();
+        let cracked = last["cracked_bonds"].as_u64().unwrap();
+        assert!(cracked > 0 && cracked == last["broken_bonds"].as_u64().unwrap(), "{last}");
+        finals.push((s["curve"].clone(), final_state(&whole)));
+    }
+    assert_eq!(finals[0], finals[1], "1 and 2 threads");
+    let resumed = dir.join("resumed");
+    let ckpt = dir.join("whole2/cemented.ckpt");
+    let o = run(&scene, &resumed, 2, &["--restart", ckpt.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!((json(&resumed.join("summary.json"))["curve"].clone(), final_state(&resumed)), finals[1]);
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -255,3 +255,38 @@ fn view_and_export_refuse_a_file_that_is_not_mcap() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Without a terminal (`run` here has a pipe for stderr) `run` prints one line per finished
+/// stage (pressure in MPa, porosity, Z, steps, wall time); a pack too small to split says so
+/// and `summary.json` records the parallelism the pair loop actually used.
+#[test]
+fn a_run_without_a_terminal_prints_a_line_per_stage_and_the_parallelism_it_used() {
+    let out = tmpdir("lines");
+    let o = cemdem()
+        .arg("run")
+        .arg("hydrostatic-uncemented")
+        .arg("--out")
+        .arg(&out)
+        .args(["--particles", "300", "--threads", "2"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("stage ")).collect();
+    assert_eq!(lines.len(), 7, "{err}");
+    for l in &lines {
+        assert!(l.contains(" MPa") && l.contains("porosity") && l.contains("Z = ") && l.contains("step"), "{l}");
+    }
+    let p: f64 = lines[6]
+        .strip_prefix("stage 7/7 (compact): p = ")
+        .and_then(|rest| rest.split_whitespace().next())
+        .and_then(|x| x.parse().ok())
+        .unwrap_or_else(|| panic!("{}", lines[6]));
+    assert!((p / 100.0 - 1.0).abs() < 0.01, "{}", lines[6]);
+    assert!(err.contains("block(s) of the pair loop's schedule"), "{err}");
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let p = &s["parallelism"];
+    assert_eq!(p["threads_requested"], 2);
+    assert_eq!(p["threads_used_by_pair_loop"], p["schedule_blocks"].as_u64().unwrap().min(2), "{p}");
+    std::fs::remove_dir_all(&out).ok();
+}
