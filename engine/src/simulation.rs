@@ -729,21 +729,22 @@ impl Simulation {
     /// pair records: the last step must have been a [`step_recorded`](Self::step_recorded)
     /// (or no step since construction or [`set_walls`](Self::set_walls)); it panics otherwise.
     pub fn contact_stress(&self) -> DMat3 {
-        let records = self.records();
-        let p = &self.particles;
-        let nl = &self.neighbors;
         let mut s = DMat3::ZERO;
-        for k in 0..nl.pairs() {
-            let o = &records[k];
-            if !o.touching() {
-                continue;
-            }
-            let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
-            let d = self.cell.minimum_image(p.position[i] - p.position[j]);
+        for (_, _, d, o) in self.touching_pairs() {
             let f = o.force_on_i;
             s += DMat3::from_cols(f * d.x, f * d.y, f * d.z);
         }
         s * (1.0 / self.cell.volume())
+    }
+
+    /// The pairs touching at the last recorded force call, in pair-slot order: owner and
+    /// partner indices, the minimum-image separation `x_i − x_j` and the record.
+    fn touching_pairs(&self) -> impl Iterator<Item = (usize, usize, DVec3, &PairRecord)> + '_ {
+        let (records, p, nl) = (self.records(), &self.particles, &self.neighbors);
+        records[..nl.pairs()].iter().enumerate().filter(|(_, o)| o.touching()).map(move |(k, o)| {
+            let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
+            (i, j, self.cell.minimum_image(p.position[i] - p.position[j]), o)
+        })
     }
 
     /// Average stress in each grain, `σ_i = (1/V_i) Σ_c f_c ⊗ x_c` (Pa, compression positive,
@@ -759,18 +760,10 @@ impl Simulation {
     /// Element `(r, c)` is `Σ f_r x_c`; a bond carrying a moment makes it slightly
     /// unsymmetric, so all nine components are returned.
     pub fn grain_stresses(&self) -> Vec<DMat3> {
-        let records = self.records();
         let p = &self.particles;
-        let nl = &self.neighbors;
         let mut sum = vec![DMat3::ZERO; p.len()];
         let outer = |f: DVec3, x: DVec3| DMat3::from_cols(f * x.x, f * x.y, f * x.z);
-        for k in 0..nl.pairs() {
-            let o = &records[k];
-            if !o.touching() {
-                continue;
-            }
-            let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
-            let d = self.cell.minimum_image(p.position[i] - p.position[j]);
+        for (i, j, d, o) in self.touching_pairs() {
             let distance = d.length();
             let n = d / distance;
             // contact point: lever_i from i towards j, the rest of the branch from j
