@@ -114,3 +114,27 @@ fn a_cemented_pack_at_rest_stays_at_rest() {
     assert_eq!(m[0].bonds_broken_in_probes, 0);
     assert!(m[0].relax_steps_max >= 2500);
 }
+
+/// A pack whose failed epoxy stays as cracked cement (`after_failure = "confined"`, loaded
+/// from 20 to 40 MPa so that most bonds crack): the affine response still equals the
+/// uniform-strain sum of the linearised laws — cracked bonds in compression with their normal
+/// and shear springs, those at their Coulomb cap sliding, open ones absent — to ≤ 1%
+/// (measured once at 300 grains: 948 cracked, 108 intact bonds, 2.7e-4).
+#[test]
+fn affine_moduli_equal_the_uniform_strain_sum_with_cracked_cement() {
+    let confined = EPOXY.replace("fidelity = \"table\"", "fidelity = \"table\"\nafter_failure = \"confined\"");
+    let text =
+        format!("{HEAD}{confined}[[stage]]\nkind = \"compact\"\npressure = \"40 MPa\"\n[[stage]]\nkind = \"probe\"\n");
+    let scene = Scene::from_toml(&text, "probe.toml").unwrap();
+    let summary = runner::run(&scene, Overrides::default(), &options(), &mut Quiet).unwrap();
+    let last = summary.curve.last().unwrap();
+    assert!(
+        last.cracked_bonds > 5 * last.bonds,
+        "mostly cracked: {} cracked, {} intact",
+        last.cracked_bonds,
+        last.bonds
+    );
+    let r = &summary.moduli[0];
+    assert!(r.affine_vs_uniform_strain <= 0.01, "{}", r.affine_vs_uniform_strain);
+    assert!(r.bulk_modulus.unwrap() < r.bulk_modulus_affine);
+}
