@@ -119,7 +119,8 @@ fn a_cemented_pack_at_rest_stays_at_rest() {
 /// from 20 to 40 MPa so that most bonds crack): the affine response still equals the
 /// uniform-strain sum of the linearised laws — cracked bonds in compression with their normal
 /// and shear springs, those at their Coulomb cap sliding, open ones absent — to ≤ 1%
-/// (measured once at 300 grains: 948 cracked, 108 intact bonds, 2.7e-4).
+/// (measured once on a like scene, 300 grains compacted 10 → 20 MPa: 948 cracked, 108 intact
+/// bonds, 2.7e-4).
 #[test]
 fn affine_moduli_equal_the_uniform_strain_sum_with_cracked_cement() {
     let confined = EPOXY.replace("fidelity = \"table\"", "fidelity = \"table\"\nafter_failure = \"confined\"");
