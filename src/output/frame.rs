@@ -409,6 +409,31 @@ impl Frame {
 pub const CELL_EDGES: [[usize; 2]; 12] =
     [[0, 1], [0, 2], [0, 4], [1, 3], [1, 5], [2, 3], [2, 6], [3, 7], [4, 5], [4, 6], [5, 7], [6, 7]];
 
+/// Two grains (ids 7 and 9, R = 0.06) in contact in a unit cell with the given tilts: the
+/// frame the output unit tests share.
+#[cfg(test)]
+pub(crate) fn two_grains(positions: Vec<f64>, tilts: [f64; 3]) -> Frame {
+    Frame {
+        particles: ParticleMessage {
+            ids: vec![7, 9],
+            positions,
+            velocities: vec![0.0; 6],
+            radii: vec![0.06; 2],
+            generation: vec![0; 2],
+            cell_lengths: [1.0; 3],
+            cell_tilts: tilts,
+            ..Default::default()
+        },
+        contacts: ContactMessage {
+            pairs: vec![7, 9],
+            normal_force: vec![1.0],
+            bond_state: vec![0],
+            ..Default::default()
+        },
+        ..Default::default()
+    }
+}
+
 /// One contact of a frame in particle indices.
 #[derive(Clone, Copy, Debug)]
 pub struct ContactGeometry {
@@ -504,26 +529,7 @@ mod tests {
     /// Contacts across a periodic face use the minimum image.
     #[test]
     fn contact_branch_uses_the_minimum_image() {
-        let frame = Frame {
-            particles: ParticleMessage {
-                ids: vec![7, 9],
-                positions: vec![0.05, 0.5, 0.5, 0.95, 0.5, 0.5],
-                velocities: vec![0.0; 6],
-                radii: vec![0.06; 2],
-                generation: vec![0; 2],
-                cell_lengths: [1.0; 3],
-                ..Default::default()
-            },
-            contacts: ContactMessage {
-                pairs: vec![7, 9],
-                normal_force: vec![1.0],
-                bond_state: vec![0],
-                ..Default::default()
-            },
-            bonds: None,
-            series: None,
-            stage_end: None,
-        };
+        let frame = two_grains(vec![0.05, 0.5, 0.5, 0.95, 0.5, 0.5], [0.0; 3]);
         let c = frame.contact_geometry();
         assert_eq!(c.len(), 1);
         assert!((c[0].branch[0] + 0.1).abs() < 1e-12, "{:?}", c[0].branch);

@@ -353,29 +353,7 @@ fn write_cell(path: &Path, f: &Frame) -> anyhow::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::output::frame::{ContactMessage, ParticleMessage};
-
-    fn two_grains(positions: Vec<f64>, tilts: [f64; 3]) -> Frame {
-        Frame {
-            particles: ParticleMessage {
-                ids: vec![7, 9],
-                positions,
-                velocities: vec![0.0; 6],
-                radii: vec![0.06; 2],
-                generation: vec![0; 2],
-                cell_lengths: [1.0; 3],
-                cell_tilts: tilts,
-                ..Default::default()
-            },
-            contacts: ContactMessage {
-                pairs: vec![7, 9],
-                normal_force: vec![1.0],
-                bond_state: vec![0],
-                ..Default::default()
-            },
-            ..Default::default()
-        }
-    }
+    use crate::output::frame::two_grains;
 
     /// A contact inside the cell is one line between the centres; one across the x face is two
     /// half lines from each grain towards its partner's image, meeting the face from both sides.
