@@ -11,11 +11,17 @@
 //! | separated     | `u`, `w = ln(h0/R)` | log-spaced, `h0/R` ∈ [1e-6, 0.1] |
 //!
 //! Stored per node and mode: `ln(k/k_punch(b))`, the normalised traction at the candidate
-//! points (centre, contact edge from both sides, cement edge) and the interior peak. Lookups
-//! interpolate with local cubics (4-point Lagrange per dimension) in those coordinates, and
-//! pick the peak location as the largest interpolated candidate, so peak locations switch
-//! where the tractions cross. Every table carries its interpolation error, measured on a
-//! held-out set (cell midpoints, never grid nodes) against exact solves.
+//! points (centre, contact edge from both sides, cement edge), and the traction profile at 16
+//! points inside the direct contact and 32 inside the cement annulus (Chebyshev-clustered at the
+//! segment ends, stored relative to a smooth blend of the segment's end values). Lookups
+//! interpolate with local cubics (4-point Lagrange per dimension) in those coordinates. The
+//! peak is the largest of the interpolated candidates and profile samples (an edge within
+//! `PEAK_TIE` of the maximum wins, as in the solver), so peak locations switch where the
+//! tractions cross, and an interior maximum that appears or moves between nodes is found
+//! where it is (interpolating its value and position instead got torsion and bending peak
+//! locations right in only 94% / 78% of off-grid bonds). Every table carries its
+//! interpolation error, measured on a held-out set (cell midpoints, never grid nodes) against
+//! exact solves.
 //!
 //! Files: JSON (serde), keyed by everything that made them (materials, grids, solver
 //! resolution, format version) and protected by a SHA-256 checksum of the payload; written
@@ -34,11 +40,48 @@ use sha2::{Digest, Sha256};
 use std::path::Path;
 
 /// Bumped whenever the file layout or the meaning of a stored number changes.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 
-/// An interpolated interior peak within this distance (r/b) of an edge is that edge's: the
-/// grid does not resolve an interior maximum that close to where it merges into the edge.
-pub const EDGE_RESOLUTION: f64 = 0.1;
+/// Traction samples stored per node and mode inside the direct contact `0 < r < a` …
+pub const PROFILE_INNER: usize = 16;
+/// … and inside the cement annulus `a < r < b` (the whole of `0 < r < b` without a contact).
+pub const PROFILE_OUTER: usize = 32;
+
+/// Where a node's traction profile is sampled, as fractions of each segment: the interior
+/// Chebyshev–Lobatto points `(1 − cos(πk/(n+1)))/2`, `k = 1..n`, which cluster at both ends,
+/// where interior maxima merge into the edges.
+fn segment_fraction(k: usize, n: usize) -> f64 {
+    0.5 * (1.0 - (std::f64::consts::PI * (k + 1) as f64 / (n + 1) as f64).cos())
+}
+
+/// The smooth reference the samples are stored against: |a⁻| on the inner segment; on the outer
+/// one the log-linear blend of its end values, |a⁺| (or, without a contact, |centre| — except
+/// in torsion and bending, whose centre traction vanishes by symmetry) and |b|. Smooth in the
+/// geometry, unlike the largest edge, whose switch between edges would make the interpolated
+/// ratios overshoot.
+fn profile_reference(candidates: &[f64; 4], rotational: bool, has_contact: bool, k: usize) -> f64 {
+    let tiny = f64::MIN_POSITIVE;
+    if k < PROFILE_INNER {
+        return candidates[1].abs().max(tiny);
+    }
+    let end = candidates[3].abs().max(tiny);
+    let start = match (has_contact, rotational) {
+        (true, _) => candidates[2].abs().max(tiny),
+        (false, false) => candidates[0].abs().max(tiny),
+        (false, true) => return end,
+    };
+    let f = segment_fraction(k - PROFILE_INNER, PROFILE_OUTER);
+    start.powf(1.0 - f) * end.powf(f)
+}
+
+/// `r/b` of sample `k` of the inner (`k < PROFILE_INNER`) or outer segments for `a/b = a`.
+fn sample_position(a: f64, k: usize) -> f64 {
+    if k < PROFILE_INNER {
+        a * segment_fraction(k, PROFILE_INNER)
+    } else {
+        a + (1.0 - a) * segment_fraction(k - PROFILE_INNER, PROFILE_OUTER)
+    }
+}
 
 /// Grid ranges (dimensionless).
 pub const B_OVER_R_RANGE: (f64, f64) = (1e-3, 0.9);
@@ -111,9 +154,12 @@ pub struct Node {
     pub log_stiffness_ratio: f64,
     /// normalised traction at centre, a⁻, a⁺, b
     pub candidates: [f64; 4],
-    /// largest normalised traction strictly inside a segment, and where (r/b)
-    pub interior_peak: f64,
-    pub interior_at: f64,
+    /// |traction| / [`profile_reference`] at the inner samples (`r = a·f_k`; zeros without a
+    /// contact) and the outer samples (`r = a + (b − a)·f_k`), `f_k` as [`segment_fraction`]:
+    /// scale-free, so that it interpolates across nodes where the tractions span decades; the
+    /// interior peak of a lookup is the maximum of the interpolated profile (format 3)
+    pub inner_profile: [f64; PROFILE_INNER],
+    pub outer_profile: [f64; PROFILE_OUTER],
     /// fraction of the load carried inside r < a (format 2)
     #[serde(default)]
     pub inner_load_fraction: f64,
@@ -254,13 +300,27 @@ fn checksum(payload: &Payload) -> String {
 
 fn node_from(contact: &CementedContact, s: &ModeSolution) -> Node {
     let punch = rigid_punch_stiffness(s.mode, &contact.grain, contact.cement_radius);
-    let (interior_at, interior_peak) = s.interior_peak();
     let a = contact.geometry.contact_radius() / contact.cement_radius;
+    let candidates = s.stress_at_candidates();
+    let mut inner_profile = [0.0; PROFILE_INNER];
+    let mut outer_profile = [0.0; PROFILE_OUTER];
+    for k in 0..PROFILE_INNER + PROFILE_OUTER {
+        if k < PROFILE_INNER && a == 0.0 {
+            continue;
+        }
+        let v = s.stress_at(sample_position(a, k)).abs()
+            / profile_reference(&candidates, s.mode.is_rotational(), a > 0.0, k);
+        if k < PROFILE_INNER {
+            inner_profile[k] = v;
+        } else {
+            outer_profile[k - PROFILE_INNER] = v;
+        }
+    }
     Node {
         log_stiffness_ratio: (s.stiffness / punch).ln(),
-        candidates: s.stress_at_candidates(),
-        interior_peak,
-        interior_at,
+        candidates,
+        inner_profile,
+        outer_profile,
         inner_load_fraction: if a > 0.0 { s.load_fraction_inside(a) } else { 0.0 },
     }
 }
@@ -275,8 +335,8 @@ fn solve_nodes(key: &TableKey, b_over_r: f64, geometry: Geometry) -> Result<[Nod
     let mut out = [Node {
         log_stiffness_ratio: 0.0,
         candidates: [0.0; 4],
-        interior_peak: 0.0,
-        interior_at: 0.0,
+        inner_profile: [0.0; PROFILE_INNER],
+        outer_profile: [0.0; PROFILE_OUTER],
         inner_load_fraction: 0.0,
     }; 4];
     for (i, mode) in Mode::ALL.iter().enumerate() {
@@ -597,21 +657,16 @@ impl ContactTable {
                     best = e;
                 }
             }
-            // interior or edge: decided on the interpolated *excess* of the interior candidate
-            // over the largest edge, `interior/edge − 1`, which is continuous where an interior
-            // maximum emerges from an edge (the interior value and location themselves jump
-            // between nodes on both sides of that switch, and their interpolants overshoot)
-            let near_edge = edges
-                .iter()
-                .filter(|e| e.0 != PeakLocation::ContactEdge || has_contact)
-                .any(|e| (acc.interior_at[i] - e.1).abs() <= EDGE_RESOLUTION);
-            let excess = if near_edge { acc.excess[i].min(0.0) } else { acc.excess[i] };
-            let (max_at, r_max, peak) = if excess > PEAK_TIE {
-                (PeakLocation::Interior, acc.interior_at[i], best.2 * (1.0 + excess))
+            // interior or edge: the interpolated profile's maximum against the largest edge
+            // (the solver's rule: an edge within PEAK_TIE of the maximum wins)
+            let a_over_b = geometry.contact_radius() / b_over_r;
+            let (k_max, interior) = acc.profile_max(i, &cand, mode.is_rotational(), has_contact);
+            let (max_at, r_max, peak) = if interior > (1.0 + PEAK_TIE) * best.2 {
+                (PeakLocation::Interior, refined_position(&acc.profile[i], k_max, a_over_b), interior)
             } else {
                 best
             };
-            let inner = if excess > PEAK_TIE { best.2 * (1.0 + excess) } else { acc.interior_peak[i].min(best.2) };
+            let inner = interior;
             ModeProperties {
                 stiffness,
                 contact_stiffness: 0.5 * stiffness,
@@ -662,33 +717,64 @@ fn in_range(what: &str, v: f64, lo: f64, hi: f64) -> Result<(), TableError> {
     }
 }
 
-impl Node {
-    /// `interior / largest edge − 1`: > 0 where the node's profile peaks inside a segment
-    /// (for point contacts the contact-edge entries repeat the centre).
-    fn interior_excess(&self) -> f64 {
-        let edges = self.candidates.iter().fold(0.0f64, |m, c| m.max(c.abs()));
-        self.interior_peak / edges - 1.0
+/// The position (r/b) of an interior maximum at sample `k`: the vertex of the parabola through
+/// it and its neighbours in the same segment (the sample itself at a segment's end).
+fn refined_position(profile: &[f64; PROFILE_INNER + PROFILE_OUTER], k: usize, a: f64) -> f64 {
+    let x = |k: usize| sample_position(a, k);
+    let first = if k < PROFILE_INNER { 0 } else { PROFILE_INNER };
+    let last = if k < PROFILE_INNER { PROFILE_INNER - 1 } else { PROFILE_INNER + PROFILE_OUTER - 1 };
+    if k == first || k == last {
+        return x(k);
+    }
+    let (x0, x1, x2) = (x(k - 1), x(k), x(k + 1));
+    let (y0, y1, y2) = (profile[k - 1], profile[k], profile[k + 1]);
+    let num = (x1 - x0).powi(2) * (y1 - y2) - (x1 - x2).powi(2) * (y1 - y0);
+    let den = (x1 - x0) * (y1 - y2) - (x1 - x2) * (y1 - y0);
+    if den.abs() > 0.0 {
+        (x1 - 0.5 * num / den).clamp(x0, x2)
+    } else {
+        x1
     }
 }
 
 /// Weighted sums over a stencil. Candidate tractions, which span decades, are interpolated in
 /// `ln|·|` (with their sign) where every stencil value is non-zero, linearly otherwise (the
 /// torsion and bending tractions vanish at the centre).
-#[derive(Default)]
 struct Accumulator {
     log_ratio: [f64; 4],
     linear: [[f64; 4]; 4],
     log_abs: [[f64; 4]; 4],
     any_zero: [[bool; 4]; 4],
     sign: [[f64; 4]; 4],
-    interior_peak: [f64; 4],
-    interior_at: [f64; 4],
-    /// the interior candidate's excess over the largest edge, `interior/edge − 1`
-    excess: [f64; 4],
+    /// interpolated |traction| / largest edge at the inner then the outer samples
+    profile: [[f64; PROFILE_INNER + PROFILE_OUTER]; 4],
     inner_load_fraction: [f64; 4],
 }
 
+impl Default for Accumulator {
+    fn default() -> Self {
+        Self {
+            log_ratio: [0.0; 4],
+            linear: [[0.0; 4]; 4],
+            log_abs: [[0.0; 4]; 4],
+            any_zero: [[false; 4]; 4],
+            sign: [[0.0; 4]; 4],
+            profile: [[0.0; PROFILE_INNER + PROFILE_OUTER]; 4],
+            inner_load_fraction: [0.0; 4],
+        }
+    }
+}
+
 impl Accumulator {
+    /// The largest interpolated |traction| sample of mode `i` (the inner segment only with a
+    /// direct contact), given the interpolated candidates: its index and value.
+    fn profile_max(&self, i: usize, candidates: &[f64; 4], rotational: bool, has_contact: bool) -> (usize, f64) {
+        let first = if has_contact { 0 } else { PROFILE_INNER };
+        (first..PROFILE_INNER + PROFILE_OUTER)
+            .map(|k| (k, self.profile[i][k] * profile_reference(candidates, rotational, has_contact, k)))
+            .fold((first, f64::MIN), |best, p| if p.1 > best.1 { p } else { best })
+    }
+
     fn add(&mut self, w: f64, node: &[Node; 4]) {
         for (i, n) in node.iter().enumerate() {
             self.log_ratio[i] += w * n.log_stiffness_ratio;
@@ -702,9 +788,9 @@ impl Accumulator {
                     self.sign[i][c] += w * v.signum();
                 }
             }
-            self.interior_peak[i] += w * n.interior_peak;
-            self.interior_at[i] += w * n.interior_at;
-            self.excess[i] += w * n.interior_excess();
+            for (p, v) in self.profile[i].iter_mut().zip(n.inner_profile.iter().chain(&n.outer_profile)) {
+                *p += w * v;
+            }
             self.inner_load_fraction[i] += w * n.inner_load_fraction;
         }
     }

@@ -160,6 +160,60 @@ fn table_files_round_trip_and_reject_corruption_and_staleness() {
     assert!(!missing.exists());
 }
 
+fn glass_stiff_cement() -> &'static ContactTable {
+    static T: OnceLock<ContactTable> = OnceLock::new();
+    T.get_or_init(|| {
+        let stiff = Elastic::from_bulk_shear(170e9, 50e9);
+        ContactTable::build(TableKey::new(Elastic::glass(), stiff, 1).unwrap(), &|_, _| {}).unwrap()
+    })
+}
+
+/// Peak locations and values from the table against exact solves at random off-grid bonds of
+/// every kind (point contacts, precompacted with a/b 0.011–0.996, separated with h0/R
+/// 1.2e-6–0.09, b/R 1.2e-3–0.85), for soft (epoxy) and stiff (K 170, G 50 GPa) cement: the
+/// location agrees in ≥ 99% of each mode's bonds and the peak traction is within 1%; the
+/// table's own held-out record says the same.
+#[test]
+fn table_peak_locations_agree_with_exact_for_every_geometry_and_cement() {
+    let r = 1e-4;
+    for (table, cement) in
+        [(glass_epoxy(), Elastic::epoxy()), (glass_stiff_cement(), Elastic::from_bulk_shear(170e9, 50e9))]
+    {
+        for g in [
+            Geometry::PointContact,
+            Geometry::Precompacted { contact_radius: 0.1 },
+            Geometry::Separated { half_gap: 1e-3 },
+        ] {
+            let e = table.interpolation_error(g);
+            assert!(e.peak_location_mismatch <= 0.01, "{g:?}: {e:?}");
+        }
+        let mut rng = Rng(0xABCDEF);
+        let mut misses = [0usize; 4];
+        let n = 60;
+        for i in 0..n {
+            let b = rng.log_uniform(1.2e-3, 0.85);
+            let geometry = match i % 3 {
+                0 => Geometry::PointContact,
+                1 => Geometry::Precompacted { contact_radius: (0.011 + 0.985 * rng.next()) * b * r },
+                _ => Geometry::Separated { half_gap: rng.log_uniform(1.2e-6, 0.09) * r },
+            };
+            let t = table.lookup(r, b * r, geometry).unwrap();
+            let e =
+                exact_bond(&contact(Elastic::glass(), cement, r, b * r, geometry), &SolverOptions::default()).unwrap();
+            for (m, mode) in Mode::ALL.iter().enumerate() {
+                let (tm, em) = (t.mode(*mode), e.mode(*mode));
+                misses[m] += (tm.max_at != em.max_at) as usize;
+                assert!(
+                    rel(tm.peak_to_mean, em.peak_to_mean) < 1e-2,
+                    "{mode:?} {geometry:?} b/R={b}: table {tm:?} exact {em:?}"
+                );
+            }
+        }
+        // ≥ 99% of 60 bonds: no miss at all per mode
+        assert_eq!(misses, [0; 4], "{cement:?}: mismatches per mode");
+    }
+}
+
 /// Random off-grid precompacted bonds as a 10%-epoxy pack has them (a/R 0.02–0.15, b/R up
 /// to 0.6), with their table and exact properties.
 fn epoxy_bonds(n: usize, seed: u64) -> Vec<(f64, f64, BondProperties, BondProperties)> {
@@ -180,9 +234,10 @@ fn epoxy_bonds(n: usize, seed: u64) -> Vec<(f64, f64, BondProperties, BondProper
 }
 
 /// Peak locations from the table agree with exact solves at random off-grid precompacted
-/// bonds (a/R 0.02–0.15, b/R up to 0.6, as a user's 10%-epoxy pack has them) in ≥ 99% of the
-/// bonds' modes; an interior peak within the grid's resolution of an edge is that edge
-/// (e.g. normal, a/b = 0.6, b/R = 0.2: the cement edge, as exact says).
+/// bonds (a/R 0.02–0.15, b/R up to 0.6, as a user's 10%-epoxy pack has them) in ≥ 99% of
+/// each mode's bonds (e.g. normal, a/b = 0.6, b/R = 0.2: the cement edge, as exact says; the
+/// table used to report `interior` there, its interpolated interior candidate overshooting
+/// the edges), and the peak traction to 1% (the tolerance the bond's yield load has).
 #[test]
 fn table_yield_locations_agree_with_exact_off_grid() {
     let table = glass_epoxy();
@@ -194,6 +249,8 @@ fn table_yield_locations_agree_with_exact_off_grid() {
     for (a, b, t, e) in epoxy_bonds(120, 0xC0FFEE) {
         for mode in Mode::ALL {
             total += 1;
+            let (tp, ep) = (t.mode(mode).peak_to_mean, e.mode(mode).peak_to_mean);
+            assert!(rel(tp, ep) < 1e-2, "{mode:?} a/R={a:.3} b/R={b:.3}: peak {tp} vs exact {ep}");
             if t.mode(mode).max_at == e.mode(mode).max_at {
                 agree += 1;
             } else {
@@ -210,20 +267,20 @@ fn table_yield_locations_agree_with_exact_off_grid() {
         println!("{m}: {} mismatches", disagreements.iter().filter(|d| d.starts_with(m)).count());
     }
     println!("peak locations: table agrees with exact in {agree}/{total} = {rate:.4}; {disagreements:#?}");
-    // normal and shear (the modes whose interior candidate used to overshoot the edges): ≥ 99%;
-    // torsion and bending have genuine interior maxima that appear between grid nodes (the
-    // table resolves them to the grid: measured 94% / 78% at resolution 1, 95% / 89% at 2)
-    for (m, at_least) in [("Normal", 0.99), ("Shear", 0.99), ("Torsion", 0.9), ("Bending", 0.7)] {
+    // every mode, torsion and bending included: their genuine interior maxima, which appear and
+    // move between grid nodes, come from the interpolated traction profile (94% / 78% when the
+    // table interpolated the interior peak's value and position instead)
+    for m in ["Normal", "Shear", "Torsion", "Bending"] {
         let miss = disagreements.iter().filter(|d| d.starts_with(m)).count() as f64;
-        assert!(1.0 - miss / (total / 4) as f64 >= at_least, "{m}: {disagreements:#?}");
+        assert!(1.0 - miss / (total / 4) as f64 >= 0.99, "{m}: {disagreements:#?}");
     }
-    assert!(total >= 400 && rate >= 0.9, "{agree}/{total}");
+    assert!(total >= 400, "{total}");
 }
 
 /// Where a bond yields — the candidate point of the largest stress ratio under a load — is
 /// the same from the table as from exact solves in ≥ 99% of (bond, load) cases under
-/// tension, shear and compression with shear, on random off-grid 10%-epoxy bonds; under pure
-/// twist or bending it follows those modes' peak locations (≥ 90% / 70%, see above).
+/// tension, shear, compression with shear, pure twist, pure bending and a combination, on
+/// random off-grid 10%-epoxy bonds.
 #[test]
 fn bond_yield_locations_from_the_table_agree_with_exact() {
     use contact_laws::yield_check::*;
@@ -265,5 +322,5 @@ fn bond_yield_locations_from_the_table_agree_with_exact() {
     let rate_rot = agree_rot as f64 / total_rot as f64;
     println!("yield locations: tension/shear/compression+shear {agree}/{total} = {rate:.4}; with twist or bending {agree_rot}/{total_rot} = {rate_rot:.4}");
     assert!(rate >= 0.99, "{agree}/{total}: {misses:#?}");
-    assert!(rate_rot >= 0.75, "{agree_rot}/{total_rot}");
+    assert!(rate_rot >= 0.99, "{agree_rot}/{total_rot}");
 }
