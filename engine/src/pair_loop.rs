@@ -519,9 +519,14 @@ impl BondBatch {
         self.preload[n] = v.preload[b];
         let cracked = v.cracked.get(b).copied().unwrap_or(false);
         self.cracked[n] = cracked;
-        self.crack_friction[n] = match v.cements[v.geometry[b].cement as usize].after_failure {
-            crate::bonds::AfterFailure::Confined { friction } if cracked => friction,
-            _ => 0.0,
+        // the cold geometry (a cache line per bond) is read only for a cracked bond
+        self.crack_friction[n] = if cracked {
+            match v.cements[v.geometry[b].cement as usize].after_failure {
+                crate::bonds::AfterFailure::Confined { friction } => friction,
+                _ => 0.0,
+            }
+        } else {
+            0.0
         };
         self.len += 1;
     }
