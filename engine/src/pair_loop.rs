@@ -132,16 +132,20 @@ impl PairRecord {
 /// Touching pairs gathered before their forces are evaluated (see [`PairLoop::run_block`]).
 const BATCH: usize = 64;
 
+/// Bonded pairs gathered before the bond law runs on them: fewer than [`BATCH`], since a bond
+/// lane is four times the size of a Hertz lane and both batches should stay in L1.
+const BOND_LANES: usize = 16;
+
 /// Three components per lane, structure of arrays.
 #[derive(Clone, Copy)]
-struct Lanes3 {
-    x: [f64; BATCH],
-    y: [f64; BATCH],
-    z: [f64; BATCH],
+struct Lanes3<const N: usize = BATCH> {
+    x: [f64; N],
+    y: [f64; N],
+    z: [f64; N],
 }
 
-impl Lanes3 {
-    const ZERO: Lanes3 = Lanes3 { x: [0.0; BATCH], y: [0.0; BATCH], z: [0.0; BATCH] };
+impl<const N: usize> Lanes3<N> {
+    const ZERO: Lanes3<N> = Lanes3 { x: [0.0; N], y: [0.0; N], z: [0.0; N] };
 
     #[inline(always)]
     fn get(&self, b: usize) -> DVec3 {
@@ -293,7 +297,7 @@ impl PairLoop<'_> {
                     if b != NO_BOND {
                         let bonded = bonded_slot.as_deref_mut().expect("allocated with BONDS");
                         bonded.push(self, k, i, j, d, b as usize, &bond_states[b as usize - bond_base]);
-                        if bonded.len == BATCH {
+                        if bonded.len == BOND_LANES {
                             // SAFETY: forwarded contract
                             unsafe {
                                 self.evaluate_bonds::<RECORD>(
@@ -412,36 +416,36 @@ impl PairLoop<'_> {
 /// and the pair's motion; then the law's output.
 struct BondBatch {
     len: usize,
-    pair: [u32; BATCH],
-    owner: [u32; BATCH],
-    partner: [u32; BATCH],
-    bond: [u32; BATCH],
-    d: Lanes3,
-    v_rel: Lanes3,
-    omega_i: Lanes3,
-    omega_j: Lanes3,
-    r_i: [f64; BATCH],
-    r_j: [f64; BATCH],
+    pair: [u32; BOND_LANES],
+    owner: [u32; BOND_LANES],
+    partner: [u32; BOND_LANES],
+    bond: [u32; BOND_LANES],
+    d: Lanes3<BOND_LANES>,
+    v_rel: Lanes3<BOND_LANES>,
+    omega_i: Lanes3<BOND_LANES>,
+    omega_j: Lanes3<BOND_LANES>,
+    r_i: [f64; BOND_LANES],
+    r_j: [f64; BOND_LANES],
     // the state
-    normal_force: [f64; BATCH],
-    shear: Lanes3,
-    twist: Lanes3,
-    bending: Lanes3,
-    preload_shear: Lanes3,
-    normal: Lanes3,
-    distance: [f64; BATCH],
+    normal_force: [f64; BOND_LANES],
+    shear: Lanes3<BOND_LANES>,
+    twist: Lanes3<BOND_LANES>,
+    bending: Lanes3<BOND_LANES>,
+    preload_shear: Lanes3<BOND_LANES>,
+    normal: Lanes3<BOND_LANES>,
+    distance: [f64; BOND_LANES],
     // constants
-    k: [[f64; BATCH]; 4],
-    damping: [[f64; BATCH]; 2],
-    preload: [f64; BATCH],
-    cracked: [bool; BATCH],
-    crack_friction: [f64; BATCH],
+    k: [[f64; BOND_LANES]; 4],
+    damping: [[f64; BOND_LANES]; 2],
+    preload: [f64; BOND_LANES],
+    cracked: [bool; BOND_LANES],
+    crack_friction: [f64; BOND_LANES],
     // outputs
-    force_on_i: Lanes3,
-    torque_on_i: Lanes3,
-    torque_on_j: Lanes3,
-    c_i: [f64; BATCH],
-    loads: [[f64; BATCH]; 4],
+    force_on_i: Lanes3<BOND_LANES>,
+    torque_on_i: Lanes3<BOND_LANES>,
+    torque_on_j: Lanes3<BOND_LANES>,
+    c_i: [f64; BOND_LANES],
+    loads: [[f64; BOND_LANES]; 4],
 }
 
 thread_local! {
@@ -462,37 +466,37 @@ impl BondBatch {
     }
 
     fn new() -> Box<Self> {
-        let x = Lanes3 { x: [1.0; BATCH], ..Lanes3::ZERO };
+        let x = Lanes3::<BOND_LANES> { x: [1.0; BOND_LANES], ..Lanes3::<BOND_LANES>::ZERO };
         // lanes past `len` hold harmless values (a unit separation along x)
         Box::new(BondBatch {
             len: 0,
-            pair: [0; BATCH],
-            owner: [0; BATCH],
-            partner: [0; BATCH],
-            bond: [0; BATCH],
+            pair: [0; BOND_LANES],
+            owner: [0; BOND_LANES],
+            partner: [0; BOND_LANES],
+            bond: [0; BOND_LANES],
             d: x,
-            v_rel: Lanes3::ZERO,
-            omega_i: Lanes3::ZERO,
-            omega_j: Lanes3::ZERO,
-            r_i: [1.0; BATCH],
-            r_j: [1.0; BATCH],
-            normal_force: [0.0; BATCH],
-            shear: Lanes3::ZERO,
-            twist: Lanes3::ZERO,
-            bending: Lanes3::ZERO,
-            preload_shear: Lanes3::ZERO,
+            v_rel: Lanes3::<BOND_LANES>::ZERO,
+            omega_i: Lanes3::<BOND_LANES>::ZERO,
+            omega_j: Lanes3::<BOND_LANES>::ZERO,
+            r_i: [1.0; BOND_LANES],
+            r_j: [1.0; BOND_LANES],
+            normal_force: [0.0; BOND_LANES],
+            shear: Lanes3::<BOND_LANES>::ZERO,
+            twist: Lanes3::<BOND_LANES>::ZERO,
+            bending: Lanes3::<BOND_LANES>::ZERO,
+            preload_shear: Lanes3::<BOND_LANES>::ZERO,
             normal: x,
-            distance: [1.0; BATCH],
-            k: [[0.0; BATCH]; 4],
-            damping: [[0.0; BATCH]; 2],
-            preload: [0.0; BATCH],
-            cracked: [false; BATCH],
-            crack_friction: [0.0; BATCH],
-            force_on_i: Lanes3::ZERO,
-            torque_on_i: Lanes3::ZERO,
-            torque_on_j: Lanes3::ZERO,
-            c_i: [0.0; BATCH],
-            loads: [[0.0; BATCH]; 4],
+            distance: [1.0; BOND_LANES],
+            k: [[0.0; BOND_LANES]; 4],
+            damping: [[0.0; BOND_LANES]; 2],
+            preload: [0.0; BOND_LANES],
+            cracked: [false; BOND_LANES],
+            crack_friction: [0.0; BOND_LANES],
+            force_on_i: Lanes3::<BOND_LANES>::ZERO,
+            torque_on_i: Lanes3::<BOND_LANES>::ZERO,
+            torque_on_j: Lanes3::<BOND_LANES>::ZERO,
+            c_i: [0.0; BOND_LANES],
+            loads: [[0.0; BOND_LANES]; 4],
         })
     }
 
@@ -592,7 +596,7 @@ impl BondBatch {
     /// small-spin rotation (the caller checked every spin is small).
     #[inline(always)]
     fn apply_law<const ADVANCE: bool>(&mut self, dt: f64) {
-        for b in 0..BATCH {
+        for b in 0..BOND_LANES {
             let input = self.input(b);
             let mut state = self.state(b);
             let k = self.stiffness(b);
@@ -651,7 +655,7 @@ impl PairLoop<'_> {
         }
         // every lane's spin small: the vectorised law (a loop over all lanes, no early exit)
         let mut largest: f64 = 0.0;
-        for b in 0..BATCH {
+        for b in 0..BOND_LANES {
             let spin = if b < batch.len { spin_angle(&batch.input(b), self.dt).abs() } else { 0.0 };
             largest = largest.max(spin);
         }
