@@ -46,6 +46,7 @@ pub const FORMAT_VERSION: u32 = 3;
 pub const PROFILE_INNER: usize = 16;
 /// … and inside the cement annulus `a < r < b` (the whole of `0 < r < b` without a contact).
 pub const PROFILE_OUTER: usize = 32;
+const PROFILE_SAMPLES: usize = PROFILE_INNER + PROFILE_OUTER;
 
 /// Where a node's traction profile is sampled, as fractions of each segment: the interior
 /// Chebyshev–Lobatto points `(1 − cos(πk/(n+1)))/2`, `k = 1..n`, which cluster at both ends,
@@ -54,32 +55,42 @@ fn segment_fraction(k: usize, n: usize) -> f64 {
     0.5 * (1.0 - (std::f64::consts::PI * (k + 1) as f64 / (n + 1) as f64).cos())
 }
 
+/// [`segment_fraction`] of every sample: the inner segment's, then the outer one's.
+static FRACTIONS: std::sync::LazyLock<[f64; PROFILE_SAMPLES]> = std::sync::LazyLock::new(|| {
+    std::array::from_fn(|k| {
+        if k < PROFILE_INNER {
+            segment_fraction(k, PROFILE_INNER)
+        } else {
+            segment_fraction(k - PROFILE_INNER, PROFILE_OUTER)
+        }
+    })
+});
+
 /// The smooth reference the samples are stored against: |a⁻| on the inner segment; on the outer
 /// one the log-linear blend of its end values, |a⁺| (or, without a contact, |centre| — except
 /// in torsion and bending, whose centre traction vanishes by symmetry) and |b|. Smooth in the
 /// geometry, unlike the largest edge, whose switch between edges would make the interpolated
 /// ratios overshoot.
-fn profile_reference(candidates: &[f64; 4], rotational: bool, has_contact: bool, k: usize) -> f64 {
+fn profile_references(candidates: &[f64; 4], rotational: bool, has_contact: bool) -> [f64; PROFILE_SAMPLES] {
     let tiny = f64::MIN_POSITIVE;
-    if k < PROFILE_INNER {
-        return candidates[1].abs().max(tiny);
-    }
+    let inner = candidates[1].abs().max(tiny);
     let end = candidates[3].abs().max(tiny);
     let start = match (has_contact, rotational) {
         (true, _) => candidates[2].abs().max(tiny),
         (false, false) => candidates[0].abs().max(tiny),
-        (false, true) => return end,
+        (false, true) => end,
     };
-    let f = segment_fraction(k - PROFILE_INNER, PROFILE_OUTER);
-    start.powf(1.0 - f) * end.powf(f)
+    // log-linear (a linear blend measured 3× the peak-value error in bending: 0.71% vs 0.23%)
+    let log_ratio = (end / start).ln();
+    std::array::from_fn(|k| if k < PROFILE_INNER { inner } else { start * (log_ratio * FRACTIONS[k]).exp() })
 }
 
 /// `r/b` of sample `k` of the inner (`k < PROFILE_INNER`) or outer segments for `a/b = a`.
 fn sample_position(a: f64, k: usize) -> f64 {
     if k < PROFILE_INNER {
-        a * segment_fraction(k, PROFILE_INNER)
+        a * FRACTIONS[k]
     } else {
-        a + (1.0 - a) * segment_fraction(k - PROFILE_INNER, PROFILE_OUTER)
+        a + (1.0 - a) * FRACTIONS[k]
     }
 }
 
@@ -154,12 +165,13 @@ pub struct Node {
     pub log_stiffness_ratio: f64,
     /// normalised traction at centre, a⁻, a⁺, b
     pub candidates: [f64; 4],
-    /// |traction| / [`profile_reference`] at the inner samples (`r = a·f_k`; zeros without a
+    /// |traction| / [`profile_references`] at the inner samples (`r = a·f_k`; zeros without a
     /// contact) and the outer samples (`r = a + (b − a)·f_k`), `f_k` as [`segment_fraction`]:
     /// scale-free, so that it interpolates across nodes where the tractions span decades; the
-    /// interior peak of a lookup is the maximum of the interpolated profile (format 3)
-    pub inner_profile: [f64; PROFILE_INNER],
-    pub outer_profile: [f64; PROFILE_OUTER],
+    /// interior peak of a lookup is the maximum of the interpolated profile (format 3; single
+    /// precision, 6e-8, far below the interpolation error and the 1e-4 peak tie)
+    pub inner_profile: [f32; PROFILE_INNER],
+    pub outer_profile: [f32; PROFILE_OUTER],
     /// fraction of the load carried inside r < a (format 2)
     #[serde(default)]
     pub inner_load_fraction: f64,
@@ -304,16 +316,16 @@ fn node_from(contact: &CementedContact, s: &ModeSolution) -> Node {
     let candidates = s.stress_at_candidates();
     let mut inner_profile = [0.0; PROFILE_INNER];
     let mut outer_profile = [0.0; PROFILE_OUTER];
-    for k in 0..PROFILE_INNER + PROFILE_OUTER {
+    let reference = profile_references(&candidates, s.mode.is_rotational(), a > 0.0);
+    for k in 0..PROFILE_SAMPLES {
         if k < PROFILE_INNER && a == 0.0 {
             continue;
         }
-        let v = s.stress_at(sample_position(a, k)).abs()
-            / profile_reference(&candidates, s.mode.is_rotational(), a > 0.0, k);
+        let v = s.stress_at(sample_position(a, k)).abs() / reference[k];
         if k < PROFILE_INNER {
-            inner_profile[k] = v;
+            inner_profile[k] = v as f32;
         } else {
-            outer_profile[k - PROFILE_INNER] = v;
+            outer_profile[k - PROFILE_INNER] = v as f32;
         }
     }
     Node {
@@ -719,7 +731,7 @@ fn in_range(what: &str, v: f64, lo: f64, hi: f64) -> Result<(), TableError> {
 
 /// The position (r/b) of an interior maximum at sample `k`: the vertex of the parabola through
 /// it and its neighbours in the same segment (the sample itself at a segment's end).
-fn refined_position(profile: &[f64; PROFILE_INNER + PROFILE_OUTER], k: usize, a: f64) -> f64 {
+fn refined_position(profile: &[f64; PROFILE_SAMPLES], k: usize, a: f64) -> f64 {
     let x = |k: usize| sample_position(a, k);
     let first = if k < PROFILE_INNER { 0 } else { PROFILE_INNER };
     let last = if k < PROFILE_INNER { PROFILE_INNER - 1 } else { PROFILE_INNER + PROFILE_OUTER - 1 };
@@ -747,7 +759,7 @@ struct Accumulator {
     any_zero: [[bool; 4]; 4],
     sign: [[f64; 4]; 4],
     /// interpolated |traction| / largest edge at the inner then the outer samples
-    profile: [[f64; PROFILE_INNER + PROFILE_OUTER]; 4],
+    profile: [[f64; PROFILE_SAMPLES]; 4],
     inner_load_fraction: [f64; 4],
 }
 
@@ -759,7 +771,7 @@ impl Default for Accumulator {
             log_abs: [[0.0; 4]; 4],
             any_zero: [[false; 4]; 4],
             sign: [[0.0; 4]; 4],
-            profile: [[0.0; PROFILE_INNER + PROFILE_OUTER]; 4],
+            profile: [[0.0; PROFILE_SAMPLES]; 4],
             inner_load_fraction: [0.0; 4],
         }
     }
@@ -770,9 +782,14 @@ impl Accumulator {
     /// direct contact), given the interpolated candidates: its index and value.
     fn profile_max(&self, i: usize, candidates: &[f64; 4], rotational: bool, has_contact: bool) -> (usize, f64) {
         let first = if has_contact { 0 } else { PROFILE_INNER };
-        (first..PROFILE_INNER + PROFILE_OUTER)
-            .map(|k| (k, self.profile[i][k] * profile_reference(candidates, rotational, has_contact, k)))
-            .fold((first, f64::MIN), |best, p| if p.1 > best.1 { p } else { best })
+        let reference = profile_references(candidates, rotational, has_contact);
+        (first..PROFILE_SAMPLES).map(|k| (k, self.profile[i][k] * reference[k])).fold((first, f64::MIN), |best, p| {
+            if p.1 > best.1 {
+                p
+            } else {
+                best
+            }
+        })
     }
 
     fn add(&mut self, w: f64, node: &[Node; 4]) {
@@ -789,7 +806,7 @@ impl Accumulator {
                 }
             }
             for (p, v) in self.profile[i].iter_mut().zip(n.inner_profile.iter().chain(&n.outer_profile)) {
-                *p += w * v;
+                *p += w * f64::from(*v);
             }
             self.inner_load_fraction[i] += w * n.inner_load_fraction;
         }
