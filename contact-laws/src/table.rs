@@ -672,13 +672,13 @@ impl ContactTable {
             // interior or edge: the interpolated profile's maximum against the largest edge
             // (the solver's rule: an edge within PEAK_TIE of the maximum wins)
             let a_over_b = geometry.contact_radius() / b_over_r;
-            let (k_max, interior) = acc.profile_max(i, &cand, mode.is_rotational(), has_contact);
+            let (profile, k_max) = acc.profile_tractions(i, &cand, mode.is_rotational(), has_contact);
+            let interior = profile[k_max];
             let (max_at, r_max, peak) = if interior > (1.0 + PEAK_TIE) * best.2 {
-                (PeakLocation::Interior, refined_position(&acc.profile[i], k_max, a_over_b), interior)
+                (PeakLocation::Interior, refined_position(&profile, k_max, a_over_b), interior)
             } else {
                 best
             };
-            let inner = interior;
             ModeProperties {
                 stiffness,
                 contact_stiffness: 0.5 * stiffness,
@@ -690,7 +690,7 @@ impl ContactTable {
                     contact_edge_inner: cand[1] * per_load,
                     contact_edge_outer: cand[2] * per_load,
                     cement_edge: cand[3] * per_load,
-                    interior: inner * per_load,
+                    interior: interior * per_load,
                 },
                 inner_load_fraction: if has_contact { acc.inner_load_fraction[i] } else { 0.0 },
             }
@@ -729,12 +729,13 @@ fn in_range(what: &str, v: f64, lo: f64, hi: f64) -> Result<(), TableError> {
     }
 }
 
-/// The position (r/b) of an interior maximum at sample `k`: the vertex of the parabola through
-/// it and its neighbours in the same segment (the sample itself at a segment's end).
+/// The position (r/b) of an interior maximum at sample `k` of the tractions `profile`: the
+/// vertex of the parabola through it and its neighbours in the same segment (the sample itself
+/// at a segment's end).
 fn refined_position(profile: &[f64; PROFILE_SAMPLES], k: usize, a: f64) -> f64 {
     let x = |k: usize| sample_position(a, k);
     let first = if k < PROFILE_INNER { 0 } else { PROFILE_INNER };
-    let last = if k < PROFILE_INNER { PROFILE_INNER - 1 } else { PROFILE_INNER + PROFILE_OUTER - 1 };
+    let last = if k < PROFILE_INNER { PROFILE_INNER - 1 } else { PROFILE_SAMPLES - 1 };
     if k == first || k == last {
         return x(k);
     }
@@ -758,7 +759,7 @@ struct Accumulator {
     log_abs: [[f64; 4]; 4],
     any_zero: [[bool; 4]; 4],
     sign: [[f64; 4]; 4],
-    /// interpolated |traction| / largest edge at the inner then the outer samples
+    /// interpolated |traction| / [`profile_references`] at the inner then the outer samples
     profile: [[f64; PROFILE_SAMPLES]; 4],
     inner_load_fraction: [f64; 4],
 }
@@ -778,18 +779,22 @@ impl Default for Accumulator {
 }
 
 impl Accumulator {
-    /// The largest interpolated |traction| sample of mode `i` (the inner segment only with a
-    /// direct contact), given the interpolated candidates: its index and value.
-    fn profile_max(&self, i: usize, candidates: &[f64; 4], rotational: bool, has_contact: bool) -> (usize, f64) {
-        let first = if has_contact { 0 } else { PROFILE_INNER };
+    /// The interpolated |traction| samples of mode `i` (normalised like the candidates), given
+    /// the interpolated candidates, and the index of the largest (in the inner segment only
+    /// with a direct contact).
+    fn profile_tractions(
+        &self,
+        i: usize,
+        candidates: &[f64; 4],
+        rotational: bool,
+        has_contact: bool,
+    ) -> ([f64; PROFILE_SAMPLES], usize) {
         let reference = profile_references(candidates, rotational, has_contact);
-        (first..PROFILE_SAMPLES).map(|k| (k, self.profile[i][k] * reference[k])).fold((first, f64::MIN), |best, p| {
-            if p.1 > best.1 {
-                p
-            } else {
-                best
-            }
-        })
+        let tractions: [f64; PROFILE_SAMPLES] = std::array::from_fn(|k| self.profile[i][k] * reference[k]);
+        let first = if has_contact { 0 } else { PROFILE_INNER };
+        let k_max =
+            (first..PROFILE_SAMPLES).fold(first, |best, k| if tractions[k] > tractions[best] { k } else { best });
+        (tractions, k_max)
     }
 
     fn add(&mut self, w: f64, node: &[Node; 4]) {

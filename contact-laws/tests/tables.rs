@@ -171,8 +171,8 @@ fn glass_stiff_cement() -> &'static ContactTable {
 /// Peak locations and values from the table against exact solves at random off-grid bonds of
 /// every kind (point contacts, precompacted with a/b 0.011–0.996, separated with h0/R
 /// 1.2e-6–0.09, b/R 1.2e-3–0.85), for soft (epoxy) and stiff (K 170, G 50 GPa) cement: the
-/// location agrees in ≥ 99% of each mode's bonds and the peak traction is within 1%; the
-/// table's own held-out record says the same.
+/// location agrees in ≥ 99% of each mode's bonds, the peak traction is within 1%, an interior
+/// peak's position within 5e-3 of r/b; the table's own held-out record says the same.
 #[test]
 fn table_peak_locations_agree_with_exact_for_every_geometry_and_cement() {
     let r = 1e-4;
@@ -189,6 +189,7 @@ fn table_peak_locations_agree_with_exact_for_every_geometry_and_cement() {
         }
         let mut rng = Rng(0xABCDEF);
         let mut misses = [0usize; 4];
+        let mut worst_position: f64 = 0.0;
         let n = 60;
         for i in 0..n {
             let b = rng.log_uniform(1.2e-3, 0.85);
@@ -203,6 +204,18 @@ fn table_peak_locations_agree_with_exact_for_every_geometry_and_cement() {
             for (m, mode) in Mode::ALL.iter().enumerate() {
                 let (tm, em) = (t.mode(*mode), e.mode(*mode));
                 misses[m] += (tm.max_at != em.max_at) as usize;
+                if tm.max_at == PeakLocation::Interior && em.max_at == PeakLocation::Interior {
+                    // the refined position of an interior peak: within a tenth of the
+                    // annulus' coarsest sample spacing (π/(2·33) ≈ 0.048 of the segment)
+                    let off = (tm.r_max - em.r_max).abs();
+                    worst_position = worst_position.max(off);
+                    assert!(
+                        off < 5e-3,
+                        "{mode:?} {geometry:?} b/R={b}: peak at r/b {} vs exact {}",
+                        tm.r_max,
+                        em.r_max
+                    );
+                }
                 assert!(
                     rel(tm.peak_to_mean, em.peak_to_mean) < 1e-2,
                     "{mode:?} {geometry:?} b/R={b}: table {tm:?} exact {em:?}"
@@ -211,6 +224,7 @@ fn table_peak_locations_agree_with_exact_for_every_geometry_and_cement() {
         }
         // ≥ 99% of 60 bonds: no miss at all per mode
         assert_eq!(misses, [0; 4], "{cement:?}: mismatches per mode");
+        println!("{cement:?}: worst interior-peak position error {worst_position:.2e} (r/b)");
     }
 }
 
