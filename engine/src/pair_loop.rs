@@ -133,7 +133,9 @@ impl PairRecord {
 const BATCH: usize = 64;
 
 /// Bonded pairs gathered before the bond law runs on them: fewer than [`BATCH`], since a bond
-/// lane is four times the size of a Hertz lane and both batches should stay in L1.
+/// lane holds about twice a Hertz lane's numbers (53 against 29); at 16 lanes the two batches
+/// take ≈ 7 kB and 15 kB, well inside L1 (measured ≈ 5% faster than 64 lanes on the bonded
+/// bench, within its noise; same bits).
 const BOND_LANES: usize = 16;
 
 /// Three components per lane, structure of arrays.
