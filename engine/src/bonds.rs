@@ -14,6 +14,7 @@
 //! in [`Bonds::broken`] the same way but stays in its slot with the cracked law (compression
 //! and friction only, [`crate::contact::bond`]) until one of its grains is crushed.
 
+use crate::bond_states::BondStates;
 use crate::contact::bond::{BondState, BondStiffness};
 use crate::neighbor::{owns, NeighborList};
 use crate::pair_state::PairKey;
@@ -233,8 +234,8 @@ pub struct Bonds {
     pub damping: Vec<[f64; 2]>,
     /// direct-contact normal force when the cement set, N
     pub preload: Vec<f64>,
-    /// the dynamic state, as seen from the owner (`owner_is_lo`)
-    pub state: Vec<BondState>,
+    /// the dynamic state, as seen from the owner (`owner_is_lo`), one array per component
+    pub state: BondStates,
     pub points: Vec<YieldPoints>,
     /// bound coefficients of the yield check (`contact_laws::yield_check::screening_coefficients`)
     pub screen: Vec<[f64; 4]>,
@@ -302,7 +303,7 @@ impl Bonds {
             self.stiffness.push(b.stiffness);
             self.damping.push(b.damping);
             self.preload.push(b.preload);
-            self.state.push(BondState {
+            self.state.push(&BondState {
                 preload_shear: seen_from_lo(b.preload_shear),
                 normal: d.normalize(),
                 distance: d.length(),
@@ -362,7 +363,8 @@ impl Bonds {
             let at = nl.partner[range.clone()].binary_search(&partner).expect("bonded pairs are forced into the list");
             placed.push(((range.start + at) as u32, b, owner_is_lo));
             if owner_is_lo != self.owner_is_lo[b] {
-                self.state[b] = self.state[b].flipped();
+                let flipped = self.state.get(b).flipped();
+                self.state.set(b, &flipped);
                 self.owner_is_lo[b] = owner_is_lo;
             }
         }
@@ -375,7 +377,7 @@ impl Bonds {
         self.stiffness = take(&self.stiffness, &order);
         self.damping = take(&self.damping, &order);
         self.preload = take(&self.preload, &order);
-        self.state = take(&self.state, &order);
+        self.state = self.state.take(&order);
         self.points = take(&self.points, &order);
         self.screen = take(&self.screen, &order);
         self.geometry = take(&self.geometry, &order);
@@ -417,11 +419,12 @@ impl Bonds {
             }
             self.cracked.resize(self.key.len(), false);
             self.cracked[b] = true;
-            let s = &mut self.state[b];
+            let mut s = self.state.get(b);
             s.shear_force += s.preload_shear;
             s.preload_shear = DVec3::ZERO;
-            s.twisting_moment = DVec3::ZERO;
+            s.twisting_moment = 0.0;
             s.bending_moment = DVec3::ZERO;
+            self.state.set(b, &s);
         } else {
             self.alive[b] = false;
             nl.bond[self.slot[b] as usize] = NO_BOND;
@@ -478,7 +481,7 @@ impl Bonds {
                 + size_of::<BondStiffness>()
                 + 16
                 + 8
-                + size_of::<BondState>()
+                + crate::bond_states::COLUMNS * size_of::<f64>()
                 + size_of::<YieldPoints>()
                 + size_of::<BondGeometry>())
     }

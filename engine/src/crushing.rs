@@ -115,9 +115,9 @@ pub fn surface_loads(sim: &Simulation, poisson: f64) -> Vec<SurfaceLoad> {
                     g.cement_radius,
                     // cracked cement carries no tension: its total normal load is ≥ 0
                     if bonds.is_cracked(b) {
-                        bonds.state[b].normal_force.max(-bonds.preload[b])
+                        bonds.state.normal_force[b].max(-bonds.preload[b])
                     } else {
-                        bonds.state[b].normal_force
+                        bonds.state.normal_force[b]
                     },
                     g.inner_load_fraction,
                     g.contact_edge_traction,

@@ -13,6 +13,7 @@
 //!   Hertz–Mindlin, and checks every bond's cement for yield (outcomes are returned, applied by
 //!   the caller after the loop). An uncemented scene runs the loop without any of it.
 
+use crate::bond_states::{BondStatesMut, COLUMNS};
 use crate::bonds::{BondGeometry, Cement, YieldPoints, NO_BOND};
 use crate::cell::VelocityGradient;
 use crate::contact::bond::{
@@ -33,6 +34,8 @@ pub struct PairLoop<'a> {
     pub radius: &'a [f64],
     /// CSR of the half neighbour list
     pub first: &'a [u32],
+    /// the owner of each pair slot (the CSR row it is in)
+    pub owner: &'a [u32],
     pub partner: &'a [u32],
     pub image: &'a [PeriodicImage],
     /// per-pair damping prefactors `(γ_n, γ_t)/√a`
@@ -57,6 +60,9 @@ pub struct PairLoop<'a> {
 #[derive(Clone, Copy, Default)]
 pub struct BondView<'a> {
     pub of_pair: &'a [u32],
+    /// each bond's pair slot, and whether it is still in it (bonds are in slot order)
+    pub slot: &'a [u32],
+    pub alive: &'a [bool],
     pub stiffness: &'a [BondStiffness],
     pub damping: &'a [[f64; 2]],
     pub preload: &'a [f64],
@@ -275,7 +281,7 @@ impl PairLoop<'_> {
         particles: Range<usize>,
         history: &mut [DVec3],
         records: &mut [PairRecord],
-        bond_states: &mut [BondState],
+        bond_states: BondStatesMut<'_>,
         bond_base: usize,
         yielded: &mut Vec<YieldEvent>,
         out: &SharedForces<'_>,
@@ -286,36 +292,16 @@ impl PairLoop<'_> {
             assert_eq!(records.len(), history.len());
         }
         let mut batch = Box::new(Batch::new());
-        let mut bonded_slot = if BONDS { Some(BondBatch::take()) } else { None };
         // the particle whose own pairs are being summed, and its sums
         let mut sums = OwnerSums { owner: usize::MAX, force: DVec3::ZERO, torque: DVec3::ZERO };
         for i in particles {
             let (x_i, v_i, w_i, r_i) = (self.position[i], self.velocity[i], self.angular_velocity[i], self.radius[i]);
             for k in self.first[i] as usize..self.first[i + 1] as usize {
                 let j = self.partner[k] as usize;
-                let d = x_i - self.position[j] - self.shifts.of(self.image[k]);
-                if BONDS {
-                    let b = self.bonds.of_pair[k];
-                    if b != NO_BOND {
-                        let bonded = bonded_slot.as_deref_mut().expect("allocated with BONDS");
-                        bonded.push(self, k, i, j, d, b as usize, &bond_states[b as usize - bond_base]);
-                        if bonded.len == BOND_LANES {
-                            // SAFETY: forwarded contract
-                            unsafe {
-                                self.evaluate_bonds::<RECORD>(
-                                    bonded,
-                                    pair0,
-                                    bond_states,
-                                    bond_base,
-                                    records,
-                                    yielded,
-                                    out,
-                                )
-                            };
-                        }
-                        continue;
-                    }
+                if BONDS && self.bonds.of_pair[k] != NO_BOND {
+                    continue; // a bonded pair: the bond loop below
                 }
+                let d = x_i - self.position[j] - self.shifts.of(self.image[k]);
                 let r_j = self.radius[j];
                 let radius_sum = r_i + r_j;
                 let xi = &mut history[k - pair0];
@@ -354,9 +340,8 @@ impl PairLoop<'_> {
         unsafe {
             self.evaluate::<RECORD, ROLLING>(&mut batch, &mut sums, pair0, history, records, out);
             sums.flush(out);
-            if let Some(mut bonded) = bonded_slot {
-                self.evaluate_bonds::<RECORD>(&mut bonded, pair0, bond_states, bond_base, records, yielded, out);
-                BondBatch::give_back(bonded);
+            if BONDS {
+                self.evaluate_bonds::<RECORD>(bond_states, bond_base, pair0, records, yielded, out);
             }
         }
     }
@@ -413,36 +398,38 @@ impl PairLoop<'_> {
     }
 }
 
-/// Bonded pairs gathered before their law is evaluated, in structure-of-arrays lanes (as
-/// [`Batch`] for Hertz–Mindlin): the bond state as seen from the pair's owner, its constants,
-/// and the pair's motion; then the law's output.
+/// The pair data of a run of consecutive bonds (up to [`BOND_LANES`]), in structure-of-arrays
+/// lanes (as [`Batch`] for Hertz–Mindlin): the pair's motion and the bond's constants; then the
+/// law's output. The bonds' states come from [`Bonds::state`](crate::bonds::Bonds::state)'s
+/// columns by contiguous copies (no gather).
 struct BondBatch {
     len: usize,
-    pair: [u32; BOND_LANES],
+    /// the lane holds a bond still in its slot (false: broken this step or earlier, or past `len`)
+    live: [bool; BOND_LANES],
+    slot: [u32; BOND_LANES],
     owner: [u32; BOND_LANES],
     partner: [u32; BOND_LANES],
-    bond: [u32; BOND_LANES],
     d: Lanes3<BOND_LANES>,
     v_rel: Lanes3<BOND_LANES>,
     omega_i: Lanes3<BOND_LANES>,
     omega_j: Lanes3<BOND_LANES>,
     r_i: [f64; BOND_LANES],
     r_j: [f64; BOND_LANES],
-    // the state
-    normal_force: [f64; BOND_LANES],
-    shear: Lanes3<BOND_LANES>,
-    twist: Lanes3<BOND_LANES>,
-    bending: Lanes3<BOND_LANES>,
-    preload_shear: Lanes3<BOND_LANES>,
-    normal: Lanes3<BOND_LANES>,
-    distance: [f64; BOND_LANES],
-    // constants
+    // constants of the bond
     k: [[f64; BOND_LANES]; 4],
     damping: [[f64; BOND_LANES]; 2],
     preload: [f64; BOND_LANES],
     cracked: [bool; BOND_LANES],
     crack_friction: [f64; BOND_LANES],
-    // outputs
+    // the bonds' states, copied in from their columns and back (contiguous copies)
+    normal_force: [f64; BOND_LANES],
+    shear: Lanes3<BOND_LANES>,
+    twist: [f64; BOND_LANES],
+    bending: Lanes3<BOND_LANES>,
+    preload_shear: Lanes3<BOND_LANES>,
+    normal: Lanes3<BOND_LANES>,
+    distance: [f64; BOND_LANES],
+    // output
     force_on_i: Lanes3<BOND_LANES>,
     torque_on_i: Lanes3<BOND_LANES>,
     torque_on_j: Lanes3<BOND_LANES>,
@@ -451,16 +438,20 @@ struct BondBatch {
 }
 
 thread_local! {
-    /// A bond batch per worker thread, reused from block to block (it is large).
+    /// One bond batch per thread, reused by every block it runs.
     static BOND_BATCH: std::cell::RefCell<Option<Box<BondBatch>>> = const { std::cell::RefCell::new(None) };
 }
 
+/// A bond state that makes the law finite (a unit separation along x), for the lanes past a
+/// block's last bond.
+fn idle_state() -> BondState {
+    BondState { normal: DVec3::X, distance: 1.0, ..Default::default() }
+}
+
 impl BondBatch {
-    /// This thread's batch (allocated on first use), empty.
+    /// This thread's batch (allocated on first use).
     fn take() -> Box<Self> {
-        let mut b = BOND_BATCH.with(|c| c.borrow_mut().take()).unwrap_or_else(Self::new);
-        b.len = 0;
-        b
+        BOND_BATCH.with(|c| c.borrow_mut().take()).unwrap_or_else(Self::new)
     }
 
     fn give_back(b: Box<Self>) {
@@ -472,28 +463,28 @@ impl BondBatch {
         // lanes past `len` hold harmless values (a unit separation along x)
         Box::new(BondBatch {
             len: 0,
-            pair: [0; BOND_LANES],
+            live: [false; BOND_LANES],
+            slot: [0; BOND_LANES],
             owner: [0; BOND_LANES],
             partner: [0; BOND_LANES],
-            bond: [0; BOND_LANES],
             d: x,
             v_rel: Lanes3::<BOND_LANES>::ZERO,
             omega_i: Lanes3::<BOND_LANES>::ZERO,
             omega_j: Lanes3::<BOND_LANES>::ZERO,
             r_i: [1.0; BOND_LANES],
             r_j: [1.0; BOND_LANES],
-            normal_force: [0.0; BOND_LANES],
-            shear: Lanes3::<BOND_LANES>::ZERO,
-            twist: Lanes3::<BOND_LANES>::ZERO,
-            bending: Lanes3::<BOND_LANES>::ZERO,
-            preload_shear: Lanes3::<BOND_LANES>::ZERO,
-            normal: x,
-            distance: [1.0; BOND_LANES],
             k: [[0.0; BOND_LANES]; 4],
             damping: [[0.0; BOND_LANES]; 2],
             preload: [0.0; BOND_LANES],
             cracked: [false; BOND_LANES],
             crack_friction: [0.0; BOND_LANES],
+            normal_force: [0.0; BOND_LANES],
+            shear: Lanes3::<BOND_LANES>::ZERO,
+            twist: [0.0; BOND_LANES],
+            bending: Lanes3::<BOND_LANES>::ZERO,
+            preload_shear: Lanes3::<BOND_LANES>::ZERO,
+            normal: x,
+            distance: [1.0; BOND_LANES],
             force_on_i: Lanes3::<BOND_LANES>::ZERO,
             torque_on_i: Lanes3::<BOND_LANES>::ZERO,
             torque_on_j: Lanes3::<BOND_LANES>::ZERO,
@@ -502,46 +493,104 @@ impl BondBatch {
         })
     }
 
-    /// Gather one bonded pair (its state is stored as seen from the pair's owner).
+    /// Gather the pairs and constants of bonds `first..first + len` (`len ≤ BOND_LANES`); the
+    /// lanes past `len` keep the harmless values of an earlier run and are not live.
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn push(&mut self, l: &PairLoop, k: usize, i: usize, j: usize, d: DVec3, b: usize, stored: &BondState) {
-        let n = self.len;
+    fn gather(&mut self, l: &PairLoop, first: usize, len: usize) {
         let v = &l.bonds;
-        self.pair[n] = k as u32;
-        self.owner[n] = i as u32;
-        self.partner[n] = j as u32;
-        self.bond[n] = b as u32;
-        self.d.set(n, d);
-        self.v_rel.set(n, l.velocity[i] - l.velocity[j] + l.strain_rate.apply(d));
-        self.omega_i.set(n, l.angular_velocity[i]);
-        self.omega_j.set(n, l.angular_velocity[j]);
-        self.r_i[n] = l.radius[i];
-        self.r_j[n] = l.radius[j];
-        self.set_state(n, stored);
-        let s = &v.stiffness[b];
-        (self.k[0][n], self.k[1][n], self.k[2][n], self.k[3][n]) = (s.normal, s.shear, s.twisting, s.bending);
-        (self.damping[0][n], self.damping[1][n]) = (v.damping[b][0], v.damping[b][1]);
-        self.preload[n] = v.preload[b];
-        let cracked = v.cracked.get(b).copied().unwrap_or(false);
-        self.cracked[n] = cracked;
-        // the cold geometry (a cache line per bond) is read only for a cracked bond
-        self.crack_friction[n] = if cracked {
-            match v.cements[v.geometry[b].cement as usize].after_failure {
-                crate::bonds::AfterFailure::Confined { friction } => friction,
-                _ => 0.0,
+        self.len = len;
+        for n in 0..BOND_LANES {
+            self.live[n] = false;
+        }
+        for n in 0..len {
+            let b = first + n;
+            let k = v.slot[b] as usize;
+            let (i, j) = (l.owner[k] as usize, l.partner[k] as usize);
+            let d = l.position[i] - l.position[j] - l.shifts.of(l.image[k]);
+            // a bond broken since the last rebuild keeps its slot number, but the slot is no
+            // longer its pair's bond: the lane is computed (harmlessly) and ignored
+            self.live[n] = v.alive[b];
+            self.slot[n] = k as u32;
+            self.owner[n] = i as u32;
+            self.partner[n] = j as u32;
+            self.d.set(n, d);
+            self.v_rel.set(n, l.velocity[i] - l.velocity[j] + l.strain_rate.apply(d));
+            self.omega_i.set(n, l.angular_velocity[i]);
+            self.omega_j.set(n, l.angular_velocity[j]);
+            self.r_i[n] = l.radius[i];
+            self.r_j[n] = l.radius[j];
+            let s = &v.stiffness[b];
+            (self.k[0][n], self.k[1][n], self.k[2][n], self.k[3][n]) = (s.normal, s.shear, s.twisting, s.bending);
+            (self.damping[0][n], self.damping[1][n]) = (v.damping[b][0], v.damping[b][1]);
+            self.preload[n] = v.preload[b];
+            let cracked = v.cracked.get(b).copied().unwrap_or(false);
+            self.cracked[n] = cracked;
+            // the cold geometry (a cache line per bond) is read only for a cracked bond
+            self.crack_friction[n] = if cracked {
+                match v.cements[v.geometry[b].cement as usize].after_failure {
+                    crate::bonds::AfterFailure::Confined { friction } => friction,
+                    _ => 0.0,
+                }
+            } else {
+                0.0
+            };
+        }
+    }
+
+    /// The state lanes, in [`StateColumns::columns`]' order.
+    #[inline(always)]
+    fn state_columns(&mut self) -> [&mut [f64; BOND_LANES]; COLUMNS] {
+        let (s, b, p, n) = (&mut self.shear, &mut self.bending, &mut self.preload_shear, &mut self.normal);
+        [
+            &mut self.normal_force,
+            &mut s.x,
+            &mut s.y,
+            &mut s.z,
+            &mut self.twist,
+            &mut b.x,
+            &mut b.y,
+            &mut b.z,
+            &mut p.x,
+            &mut p.y,
+            &mut p.z,
+            &mut n.x,
+            &mut n.y,
+            &mut n.z,
+            &mut self.distance,
+        ]
+    }
+
+    /// Copy states `at..at + len` of `states` into the first `len` lanes.
+    #[inline(always)]
+    fn load_states(&mut self, states: &BondStatesMut<'_>, at: usize, len: usize) {
+        for (to, from) in self.state_columns().into_iter().zip(states.columns()) {
+            if len == BOND_LANES {
+                // a fixed-size copy: vector moves, no call
+                *to = from[at..at + BOND_LANES].try_into().expect("BOND_LANES entries");
+            } else {
+                to[..len].copy_from_slice(&from[at..at + len]);
             }
-        } else {
-            0.0
-        };
-        self.len += 1;
+        }
+    }
+
+    /// Copy the first `len` lanes to states `at..at + len` of `states`.
+    #[inline(always)]
+    fn store_states(&mut self, states: &mut BondStatesMut<'_>, at: usize, len: usize) {
+        for (from, to) in self.state_columns().into_iter().zip(states.columns_mut()) {
+            if len == BOND_LANES {
+                let to: &mut [f64; BOND_LANES] = (&mut to[at..at + BOND_LANES]).try_into().expect("BOND_LANES entries");
+                *to = *from;
+            } else {
+                to[at..at + len].copy_from_slice(&from[..len]);
+            }
+        }
     }
 
     #[inline(always)]
     fn set_state(&mut self, n: usize, s: &BondState) {
         self.normal_force[n] = s.normal_force;
         self.shear.set(n, s.shear_force);
-        self.twist.set(n, s.twisting_moment);
+        self.twist[n] = s.twisting_moment;
         self.bending.set(n, s.bending_moment);
         self.preload_shear.set(n, s.preload_shear);
         self.normal.set(n, s.normal);
@@ -553,7 +602,7 @@ impl BondBatch {
         BondState {
             normal_force: self.normal_force[n],
             shear_force: self.shear.get(n),
-            twisting_moment: self.twist.get(n),
+            twisting_moment: self.twist[n],
             bending_moment: self.bending.get(n),
             preload_shear: self.preload_shear.get(n),
             normal: self.normal.get(n),
@@ -594,8 +643,9 @@ impl BondBatch {
         }
     }
 
-    /// The bond law on every lane: one branch-free loop the compiler vectorises, with the
-    /// small-spin rotation (the caller checked every spin is small).
+    /// The bond law on every lane, the states read and written in place: one branch-free
+    /// loop the compiler vectorises, with the small-spin rotation (the caller checked every
+    /// spin is small).
     #[inline(always)]
     fn apply_law<const ADVANCE: bool>(&mut self, dt: f64) {
         for b in 0..BOND_LANES {
@@ -614,14 +664,19 @@ impl BondBatch {
                 dt,
                 PairRotation::small,
             );
-            self.set_state(b, &state);
+            if ADVANCE {
+                self.set_state(b, &state);
+            }
             self.set_output(b, &o);
         }
     }
 
-    /// The law lane by lane with the general rotation (a batch with a fast spin).
+    /// The law lane by lane with the general rotation (a run with a fast spin).
     fn apply_law_scalar(&mut self, dt: f64, advance: bool) {
         for b in 0..self.len {
+            if !self.live[b] {
+                continue;
+            }
             let input = self.input(b);
             let mut state = self.state(b);
             let k = self.stiffness(b);
@@ -631,12 +686,33 @@ impl BondBatch {
             self.set_output(b, &o);
         }
     }
+
+    /// The law on the lanes: vectorised when every spin is small (lanes that are not live
+    /// included: their pairs are real and finite).
+    ///
+    /// Not inlined on purpose: as a function of its own the batch is a `&mut` argument, which
+    /// tells the vectoriser it aliases nothing (inlined into the bond loop the law ran scalar,
+    /// at half the speed — measured).
+    #[inline(never)]
+    fn run_law(&mut self, dt: f64, advance: bool) {
+        let mut largest: f64 = 0.0;
+        for b in 0..BOND_LANES {
+            let spin = spin_angle(&self.input(b), dt).abs();
+            largest = largest.max(spin);
+        }
+        match (PairRotation::is_small(largest), advance) {
+            (true, true) => self.apply_law::<true>(dt),
+            (true, false) => self.apply_law::<false>(dt),
+            (false, advance) => self.apply_law_scalar(dt, advance),
+        }
+    }
 }
 
 impl PairLoop<'_> {
-    /// The bond law on a batch of bonded pairs, their forces applied to both grains at once,
-    /// the states stored back, and the yield check of each cement (on steps that advance the
-    /// state; a cheap bound first, the full check only where it reaches 1); empties it.
+    /// The bonds of a block (`states` are bonds `bond_base..`, in slot order), in runs of
+    /// [`BOND_LANES`]: gathered, the law applied to their states in place, their forces applied
+    /// to both grains, and the yield check of each cement (on steps that advance the state; a
+    /// cheap bound first, the full check only where it reaches 1).
     ///
     /// # Safety
     /// As [`run_block`](Self::run_block).
@@ -644,32 +720,64 @@ impl PairLoop<'_> {
     #[allow(clippy::too_many_arguments)]
     unsafe fn evaluate_bonds<const RECORD: bool>(
         &self,
-        batch: &mut BondBatch,
-        pair0: usize,
-        bond_states: &mut [BondState],
+        mut states: BondStatesMut<'_>,
         bond_base: usize,
+        pair0: usize,
         records: &mut [PairRecord],
         yielded: &mut Vec<YieldEvent>,
         out: &SharedForces<'_>,
     ) {
-        if batch.len == 0 {
+        let count = states.len();
+        if count == 0 {
             return;
         }
-        // every lane's spin small: the vectorised law (a loop over all lanes, no early exit)
-        let mut largest: f64 = 0.0;
-        for b in 0..BOND_LANES {
-            let spin = if b < batch.len { spin_angle(&batch.input(b), self.dt).abs() } else { 0.0 };
-            largest = largest.max(spin);
+        let mut batch = BondBatch::take();
+        let mut at = 0;
+        while at < count {
+            let len = (count - at).min(BOND_LANES);
+            batch.gather(self, bond_base + at, len);
+            batch.load_states(&states, at, len);
+            for n in len..BOND_LANES {
+                batch.set_state(n, &idle_state()); // the block's last run: idle lanes
+            }
+            batch.run_law(self.dt, self.update_history);
+            if self.update_history {
+                for n in 0..len {
+                    if batch.live[n] {
+                        continue;
+                    }
+                    batch.set_state(n, &states.get(at + n)); // a bond no longer in its slot keeps its state
+                }
+                batch.store_states(&mut states, at, len);
+            }
+            // SAFETY: forwarded contract
+            unsafe { self.apply_bonds::<RECORD>(&batch, bond_base + at, pair0, records, yielded, out) };
+            at += len;
         }
-        let small = PairRotation::is_small(largest);
-        match (small, self.update_history) {
-            (true, true) => batch.apply_law::<true>(self.dt),
-            (true, false) => batch.apply_law::<false>(self.dt),
-            (false, advance) => batch.apply_law_scalar(self.dt, advance),
-        }
+        BondBatch::give_back(batch);
+    }
+
+    /// The forces of a run's live bonds on both grains, their records, and their cements'
+    /// yield checks.
+    ///
+    /// # Safety
+    /// As [`run_block`](Self::run_block).
+    #[inline(always)]
+    unsafe fn apply_bonds<const RECORD: bool>(
+        &self,
+        batch: &BondBatch,
+        first: usize,
+        pair0: usize,
+        records: &mut [PairRecord],
+        yielded: &mut Vec<YieldEvent>,
+        out: &SharedForces<'_>,
+    ) {
         let v = &self.bonds;
         for b in 0..batch.len {
-            let (i, j, bond) = (batch.owner[b] as usize, batch.partner[b] as usize, batch.bond[b] as usize);
+            if !batch.live[b] {
+                continue;
+            }
+            let (i, j, bond) = (batch.owner[b] as usize, batch.partner[b] as usize, first + b);
             let f = batch.force_on_i.get(b);
             // SAFETY: i is in the block, j one of its partners (caller's contract)
             unsafe {
@@ -677,14 +785,10 @@ impl PairLoop<'_> {
                 out.add(j, -f, batch.torque_on_j.get(b));
             }
             if RECORD {
-                records[batch.pair[b] as usize - pair0] = PairRecord { force_on_i: f, lever_i: batch.c_i[b] };
+                records[batch.slot[b] as usize - pair0] = PairRecord { force_on_i: f, lever_i: batch.c_i[b] };
             }
-            if !self.update_history {
-                continue;
-            }
-            bond_states[bond - bond_base] = batch.state(b);
-            if batch.cracked[b] {
-                continue; // its cement has failed already: no yield check
+            if !self.update_history || batch.cracked[b] {
+                continue; // no yield check on set-up calls, nor for cement that failed already
             }
             let (l, a) =
                 ([batch.loads[0][b], batch.loads[1][b], batch.loads[2][b], batch.loads[3][b]], &v.screen[bond]);
@@ -700,7 +804,6 @@ impl PairLoop<'_> {
                 yielded.push(YieldEvent { bond: bond as u32, location, failure, stress_ratio });
             }
         }
-        batch.len = 0;
     }
 }
 

@@ -259,7 +259,7 @@ pub fn uniform_strain_stress_change(base: &Simulation, gradient: &VelocityGradie
                 _ => None,
             };
             let sliding = cap.filter(|mu| {
-                let spring = base.bonds.state[b as usize].shear_force.length();
+                let spring = base.bonds.state.get(b as usize).shear_force.length();
                 let elastic = f_n; // at rest: no damping
                 spring >= mu * elastic * (1.0 - 1e-9)
                     && spring > 0.0

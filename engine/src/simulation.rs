@@ -2,7 +2,8 @@
 
 use crate::bonds::{BondEvent, Bonds, BreakCause, NewBond, NO_BOND};
 use crate::cell::{PeriodicCell, VelocityGradient};
-use crate::contact::bond::{bond_energy, BondState};
+use crate::bond_states::BondStatesMut;
+use crate::contact::bond::bond_energy;
 use crate::contact::hertz::energy as hertz_energy;
 use crate::contact::HertzMindlin;
 use crate::measures::{mat_to_array, StateMeasures};
@@ -577,10 +578,10 @@ impl Simulation {
             Vec::new()
         };
         // each block's slices of the pair and bond arrays, handed out phase by phase
-        type Slices<'s> = (&'s mut [DVec3], &'s mut [PairRecord], &'s mut [BondState], usize);
+        type Slices<'s> = (&'s mut [DVec3], &'s mut [PairRecord], BondStatesMut<'s>, usize);
         let mut slices: Vec<Option<Slices>> = Vec::with_capacity(schedule.blocks());
         let (mut history, mut records) = (nl.history.as_mut_slice(), self.records.as_mut_slice());
-        let mut states = bonds.state.as_mut_slice();
+        let mut states = bonds.state.as_mut();
         let mut states_start = 0;
         for b in 0..schedule.blocks() as u32 {
             let range = schedule.particles(b);
@@ -596,13 +597,13 @@ impl Simulation {
             };
             let (s, base) = if BONDS {
                 let br = &bond_ranges[b as usize];
-                let (_, rest) = std::mem::take(&mut states).split_at_mut(br.start - states_start);
-                let (s, rest) = rest.split_at_mut(br.len());
+                let (_, rest) = std::mem::replace(&mut states, BondStatesMut::empty()).split_at(br.start - states_start);
+                let (s, rest) = rest.split_at(br.len());
                 states = rest;
                 states_start = br.end;
                 (s, br.start)
             } else {
-                (&mut [][..], 0)
+                (BondStatesMut::empty(), 0)
             };
             slices.push(Some((h, r, s, base)));
         }
@@ -613,6 +614,7 @@ impl Simulation {
             angular_velocity: &p.angular_velocity,
             radius: &p.radius,
             first: &nl.first,
+            owner: &nl.owner,
             partner: &nl.partner,
             image: &nl.image,
             damping: &self.pair_damping,
@@ -624,6 +626,8 @@ impl Simulation {
             rolling_friction: self.options.rolling_friction,
             bonds: BondView {
                 of_pair: &nl.bond,
+                slot: &bonds.slot,
+                alive: &bonds.alive,
                 stiffness: &bonds.stiffness,
                 damping: &bonds.damping,
                 preload: &bonds.preload,
@@ -852,7 +856,7 @@ impl Simulation {
                 let g = &bonds.geometry[b];
                 elastic += g.formed_energy
                     + bond_energy(
-                        &bonds.state[b],
+                        &bonds.state.get(b),
                         &bonds.stiffness[b],
                         bonds.preload[b],
                         g.formed_distance,

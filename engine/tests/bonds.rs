@@ -307,20 +307,20 @@ fn a_rigid_rotation_of_a_loaded_bond_changes_no_magnitude() {
             );
         }
         let loads = |s: &Simulation| {
-            let st = &s.bonds.state[0];
+            let st = &s.bonds.state.get(0);
             [
                 s.bonds.preload[0] + st.normal_force,
                 st.shear_force.length(),
-                st.twisting_moment.length(),
+                st.twisting_moment.abs(),
                 st.bending_moment.length(),
             ]
         };
         let ratio = |s: &Simulation| {
-            let st = &s.bonds.state[0];
+            let st = &s.bonds.state.get(0);
             let l = BondLoads {
                 normal_force: st.normal_force,
                 shear_force: st.shear_force.length(),
-                twisting_moment: st.twisting_moment.length(),
+                twisting_moment: st.twisting_moment.abs(),
                 bending_moment: st.bending_moment.length(),
             };
             match check_cement_at(&s.bonds.points[0], s.bonds.geometry[0].cement_radius, &l, &strengths()) {
@@ -494,7 +494,7 @@ fn cracked_confined_cement_carries_compression_and_friction_only() {
     // the shear force's arm alone, normal to n), and it stores none
     let (_, torque) = drive(&mut sim, DVec3::ZERO, DVec3::new(100.0, 0.0, 0.0), DVec3::ZERO);
     assert!(torque.dot(n).abs() < 1e-12 * f_n * R, "twisting moment {}", torque.dot(n));
-    let s = &sim.bonds.state[0];
-    assert_eq!((s.twisting_moment, s.bending_moment), (DVec3::ZERO, DVec3::ZERO));
+    let s = &sim.bonds.state.get(0);
+    assert_eq!((s.twisting_moment, s.bending_moment), (0.0, DVec3::ZERO));
     assert_eq!(sim.bond_events().len(), 1, "cracked cement does not yield again");
 }

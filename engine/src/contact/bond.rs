@@ -19,7 +19,8 @@
 //!   positive; exact telescoping, so `F_n − F_n0 = k_n (r_0 − r)` to rounding);
 //! * shear: `ΔF_s = −k_s v_t dt`, `v_t` the tangential relative velocity of the contact point
 //!   (translations, the affine field and `c_i ω_i + c_j ω_j`);
-//! * twist: `ΔM_t = −k_t (ω_rel·n) n dt`; bending: `ΔM_b = −k_b (ω_rel − (ω_rel·n) n) dt`.
+//! * twist: `ΔM_t = −k_t (ω_rel·n) dt` about `n` (kept as a scalar: the twisting moment lies
+//!   along the normal and turns with it); bending: `ΔM_b = −k_b (ω_rel − (ω_rel·n) n) dt`.
 //!
 //! The stiffnesses are the `contact_stiffness` values of `cemdem contact` (two grains in
 //! series: force per relative displacement, moment per relative rotation).
@@ -59,8 +60,9 @@ pub struct BondState {
     pub normal_force: f64,
     /// accumulated shear force increment on `i`, N
     pub shear_force: DVec3,
-    /// accumulated twisting moment on `i` (along the normal), N·m
-    pub twisting_moment: DVec3,
+    /// accumulated twisting moment on `i` about the normal: the moment is
+    /// `twisting_moment · normal`, N·m (a scalar: it stays along the normal as the pair turns)
+    pub twisting_moment: f64,
     /// accumulated bending moment on `i` (in the tangent plane), N·m
     pub bending_moment: DVec3,
     /// the direct contact's tangential force on `i` when the cement set (rotated with the pair), N
@@ -77,7 +79,8 @@ impl BondState {
         BondState {
             normal_force: self.normal_force,
             shear_force: -self.shear_force,
-            twisting_moment: -self.twisting_moment,
+            // the moment vector is negated with the normal it lies along: the scalar is kept
+            twisting_moment: self.twisting_moment,
             bending_moment: -self.bending_moment,
             preload_shear: -self.preload_shear,
             normal: -self.normal,
@@ -172,12 +175,12 @@ impl PairRotation {
     #[inline(always)]
     pub fn small(n_old: DVec3, n_new: DVec3, spin: f64) -> Self {
         let t2 = spin * spin;
-        let one_minus_cos = t2 * (0.5 - t2 / 24.0);
+        let one_minus_cos = t2 * (0.5 - t2 * (1.0 / 24.0));
         PairRotation {
             k: n_old.cross(n_new),
             inv_one_plus_c: 1.0 / (1.0 + n_old.dot(n_new)),
             n: n_new,
-            sin: spin * (1.0 - t2 / 6.0 * (1.0 - t2 / 20.0)),
+            sin: spin * (1.0 - t2 * (1.0 / 6.0) * (1.0 - t2 * (1.0 / 20.0))),
             one_minus_cos,
             cos: 1.0 - one_minus_cos,
         }
@@ -254,7 +257,7 @@ pub fn bond_force_with<const ADVANCE: bool>(
     let spin = 0.5 * (input.omega_i + input.omega_j).dot(input.d) / r * dt;
     let rotation = rotation(state.normal, n, spin);
     let mut shear = rotation.apply(state.shear_force);
-    let mut twist = rotation.apply(state.twisting_moment);
+    let mut twist = state.twisting_moment;
     let mut bending = rotation.apply(state.bending_moment);
     let preload_shear = rotation.apply(state.preload_shear);
     let delta = input.r_i + input.r_j - r;
@@ -274,7 +277,7 @@ pub fn bond_force_with<const ADVANCE: bool>(
         shear -= k.shear * v_t * dt;
         let w = input.omega_i - input.omega_j;
         let w_n = w.dot(n);
-        twist -= k.twisting * w_n * dt * n;
+        twist -= k.twisting * w_n * dt;
         bending -= k.bending * (w - w_n * n) * dt;
         twist *= keep_moments;
         bending *= keep_moments;
@@ -299,14 +302,14 @@ pub fn bond_force_with<const ADVANCE: bool>(
     }
     let f_t = if sliding { preload_shear + shear_sliding } else { preload_shear + shear - damping[1] * v_t };
     let arm = n.cross(f_t);
-    let moment = (twist + bending) * keep_moments;
+    let moment = (twist * n + bending) * keep_moments;
     BondOutput {
         force_on_i: f_n * n + f_t,
         torque_on_i: -c_i * arm + moment,
         torque_on_j: -c_j * arm - moment,
         normal_force: f_n,
         c_i: if open { 0.0 } else { c_i },
-        loads: [normal_increment, shear.length(), twist.length(), bending.length()],
+        loads: [normal_increment, length, twist.abs(), bending.length()],
     }
 }
 
@@ -325,7 +328,7 @@ pub fn bond_energy(state: &BondState, k: &BondStiffness, preload: f64, formed_di
     }
     spring(state.normal_force, k.normal)
         + spring(state.shear_force.length(), k.shear)
-        + spring(state.twisting_moment.length(), k.twisting)
+        + spring(state.twisting_moment.abs(), k.twisting)
         + spring(state.bending_moment.length(), k.bending)
         + preload * (formed_distance - state.distance)
 }
@@ -380,9 +383,10 @@ mod tests {
         // the contact point also moves by −c_i ω_i × n: (20 ẑ × x̂) c_i = 20 c_i ŷ
         let v_t = 1e-3 - 20.0 * 1e-4;
         assert!((s.shear_force.y + 1e6 * v_t * dt).abs() < 1e-18, "{}", s.shear_force);
-        assert!((s.twisting_moment.x + 1e-3 * 10.0 * dt).abs() < 1e-22);
+        assert!((s.twisting_moment + 1e-3 * 10.0 * dt).abs() < 1e-22);
         assert!((s.bending_moment.z + 2e-3 * 20.0 * dt).abs() < 1e-22);
-        assert!((o.torque_on_i - o.torque_on_j - 2.0 * (s.twisting_moment + s.bending_moment)).length() < 1e-20);
+        let moment = s.twisting_moment * s.normal + s.bending_moment;
+        assert!((o.torque_on_i - o.torque_on_j - 2.0 * moment).length() < 1e-20);
     }
 
     /// Carrying a tangent vector by the minimal rotation keeps it tangent and its length.
