@@ -131,7 +131,23 @@ impl<T> StateColumns<T> {
         let [bx, by, bz] = &mut self.bending_moment;
         let [px, py, pz] = &mut self.preload_shear;
         let [nx, ny, nz] = &mut self.normal;
-        [&mut self.normal_force, sx, sy, sz, &mut self.twisting_moment, bx, by, bz, px, py, pz, nx, ny, nz, &mut self.distance]
+        [
+            &mut self.normal_force,
+            sx,
+            sy,
+            sz,
+            &mut self.twisting_moment,
+            bx,
+            by,
+            bz,
+            px,
+            py,
+            pz,
+            nx,
+            ny,
+            nz,
+            &mut self.distance,
+        ]
     }
 }
 

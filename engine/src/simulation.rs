@@ -1,8 +1,8 @@
 //! The time-stepper.
 
+use crate::bond_states::BondStatesMut;
 use crate::bonds::{BondEvent, Bonds, BreakCause, NewBond, NO_BOND};
 use crate::cell::{PeriodicCell, VelocityGradient};
-use crate::bond_states::BondStatesMut;
 use crate::contact::bond::bond_energy;
 use crate::contact::hertz::energy as hertz_energy;
 use crate::contact::HertzMindlin;
@@ -597,7 +597,8 @@ impl Simulation {
             };
             let (s, base) = if BONDS {
                 let br = &bond_ranges[b as usize];
-                let (_, rest) = std::mem::replace(&mut states, BondStatesMut::empty()).split_at(br.start - states_start);
+                let (_, rest) =
+                    std::mem::replace(&mut states, BondStatesMut::empty()).split_at(br.start - states_start);
                 let (s, rest) = rest.split_at(br.len());
                 states = rest;
                 states_start = br.end;
