@@ -130,6 +130,8 @@ pub fn run(pack: &Path, steps: u64, threads: usize, json_out: bool, bonds: bool,
     if let Some(c) = cemented {
         out["bonds"] = c["bonds"].clone();
         out["bonds_intact"] = json!(sim.bonds.intact());
+        // the scene rule bonds the gaps its cement spans, not only the touching contacts
+        out["bonds_across_gaps"] = json!(sim.bonds.geometry.iter().filter(|g| g.gap > 0.0).count());
         out["fidelity"] = c["fidelity"].clone();
         out["bond_formation_seconds"] = c["formation_seconds"].clone();
     }

@@ -208,6 +208,44 @@ fn bench_step0_pressure_matches_the_kit_reference() {
     assert_eq!(bad.status.code(), Some(2));
 }
 
+/// `bench --bonds` cements the kit's pack before timing: the JSON reports the bonds (those
+/// across gaps among them), the fidelity and the formation time, and the pack before the
+/// cement is the plain bench's.
+#[test]
+fn bench_with_bonds_reports_its_bonds() {
+    let pack = root().join("../shared/bench/packs/pack_10000.txt");
+    let run = |extra: &[&str]| {
+        let out = cemdem()
+            .env("CEMDEM_TABLE_DIR", root().join("target/tables"))
+            .args(["bench", "--pack"])
+            .arg(&pack)
+            .args(["--steps", "5", "--threads", "2", "--json"])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    let (plain, bonded) = (run(&[]), run(&["--bonds"]));
+    assert!(plain["bonds"].is_null(), "an uncemented bench has no bonds: {plain}");
+    let bonds = bonded["bonds"].as_u64().unwrap();
+    let gaps = bonded["bonds_across_gaps"].as_u64().unwrap();
+    assert!(bonds > 0 && gaps > 0 && gaps < bonds, "{bonds} bonds, {gaps} across gaps");
+    assert!(bonded["bonds_intact"].as_u64().unwrap() <= bonds);
+    assert_eq!(bonded["fidelity"], "table");
+    assert!(bonded["bond_formation_seconds"].as_f64().unwrap() > 0.0);
+    assert_eq!(bonded["initial_pressure"], plain["initial_pressure"]);
+    assert!(bonded["final_pressure"].as_f64().unwrap().is_finite());
+    let bad = cemdem()
+        .args(["bench", "--pack"])
+        .arg(&pack)
+        .args(["--steps", "1", "--bonds", "--fidelity", "best"])
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2), "{}", String::from_utf8_lossy(&bad.stderr));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--fidelity"));
+}
+
 #[test]
 fn bad_scenes_exit_2_naming_the_key() {
     let dir = tmpdir("badscene");
