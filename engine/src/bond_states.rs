@@ -260,7 +260,7 @@ impl<'a> BondStatesMut<'a> {
 
     /// An empty run.
     pub fn empty() -> BondStatesMut<'a> {
-        StateColumns::default_from(|| <&mut [f64]>::default())
+        StateColumns::default_from(<&mut [f64]>::default)
     }
 }
 
