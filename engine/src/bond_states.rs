@@ -9,42 +9,20 @@ use serde::{Deserialize, Serialize};
 /// The number of columns of a [`BondState`] (15 `f64`).
 pub const COLUMNS: usize = 15;
 
-/// One column of [`StateColumns`]: a `Vec`, a slice or a fixed array of `f64`.
+/// One column of [`StateColumns`]: a `Vec`, a slice or an array of `f64`.
 pub trait Column {
     fn at(&self, i: usize) -> f64;
     fn put(&mut self, i: usize, v: f64);
 }
 
-impl Column for Vec<f64> {
+impl<T: AsRef<[f64]> + AsMut<[f64]>> Column for T {
     #[inline(always)]
     fn at(&self, i: usize) -> f64 {
-        self[i]
+        self.as_ref()[i]
     }
     #[inline(always)]
     fn put(&mut self, i: usize, v: f64) {
-        self[i] = v
-    }
-}
-
-impl Column for &mut [f64] {
-    #[inline(always)]
-    fn at(&self, i: usize) -> f64 {
-        self[i]
-    }
-    #[inline(always)]
-    fn put(&mut self, i: usize, v: f64) {
-        self[i] = v
-    }
-}
-
-impl<const N: usize> Column for [f64; N] {
-    #[inline(always)]
-    fn at(&self, i: usize) -> f64 {
-        self[i]
-    }
-    #[inline(always)]
-    fn put(&mut self, i: usize, v: f64) {
-        self[i] = v
+        self.as_mut()[i] = v
     }
 }
 
