@@ -215,11 +215,6 @@ impl BondStates {
     pub fn as_mut(&mut self) -> BondStatesMut<'_> {
         self.by_mut().map(|c| c.as_mut_slice())
     }
-
-    /// Every entry (as `Vec<BondState>`, for tests and reports).
-    pub fn to_vec(&self) -> Vec<BondState> {
-        (0..self.len()).map(|i| self.get(i)).collect()
-    }
 }
 
 impl<'a> BondStatesMut<'a> {
@@ -280,6 +275,5 @@ mod tests {
         assert_eq!(r.get(8), state(-1.0));
         let columns = r.columns();
         assert_eq!((columns[0][8], columns[4][8], columns[COLUMNS - 1][8]), (-1.0, 3.0, 13.0));
-        assert_eq!(r.to_vec().len(), 20);
     }
 }

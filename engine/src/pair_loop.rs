@@ -13,7 +13,7 @@
 //!   Hertz–Mindlin, and checks every bond's cement for yield (outcomes are returned, applied by
 //!   the caller after the loop). An uncemented scene runs the loop without any of it.
 
-use crate::bond_states::{BondStatesMut, COLUMNS};
+use crate::bond_states::{BondStatesMut, StateColumns};
 use crate::bonds::{BondGeometry, Cement, YieldPoints, NO_BOND};
 use crate::cell::VelocityGradient;
 use crate::contact::bond::{
@@ -421,14 +421,8 @@ struct BondBatch {
     preload: [f64; BOND_LANES],
     cracked: [bool; BOND_LANES],
     crack_friction: [f64; BOND_LANES],
-    // the bonds' states, copied in from their columns and back (contiguous copies)
-    normal_force: [f64; BOND_LANES],
-    shear: Lanes3<BOND_LANES>,
-    twist: [f64; BOND_LANES],
-    bending: Lanes3<BOND_LANES>,
-    preload_shear: Lanes3<BOND_LANES>,
-    normal: Lanes3<BOND_LANES>,
-    distance: [f64; BOND_LANES],
+    /// the bonds' states, copied in from their columns and back (contiguous copies)
+    state: StateColumns<[f64; BOND_LANES]>,
     // output
     force_on_i: Lanes3<BOND_LANES>,
     torque_on_i: Lanes3<BOND_LANES>,
@@ -478,13 +472,7 @@ impl BondBatch {
             preload: [0.0; BOND_LANES],
             cracked: [false; BOND_LANES],
             crack_friction: [0.0; BOND_LANES],
-            normal_force: [0.0; BOND_LANES],
-            shear: Lanes3::<BOND_LANES>::ZERO,
-            twist: [0.0; BOND_LANES],
-            bending: Lanes3::<BOND_LANES>::ZERO,
-            preload_shear: Lanes3::<BOND_LANES>::ZERO,
-            normal: x,
-            distance: [1.0; BOND_LANES],
+            state: StateColumns::default(),
             force_on_i: Lanes3::<BOND_LANES>::ZERO,
             torque_on_i: Lanes3::<BOND_LANES>::ZERO,
             torque_on_j: Lanes3::<BOND_LANES>::ZERO,
@@ -537,33 +525,10 @@ impl BondBatch {
         }
     }
 
-    /// The state lanes, in [`StateColumns::columns`]' order.
-    #[inline(always)]
-    fn state_columns(&mut self) -> [&mut [f64; BOND_LANES]; COLUMNS] {
-        let (s, b, p, n) = (&mut self.shear, &mut self.bending, &mut self.preload_shear, &mut self.normal);
-        [
-            &mut self.normal_force,
-            &mut s.x,
-            &mut s.y,
-            &mut s.z,
-            &mut self.twist,
-            &mut b.x,
-            &mut b.y,
-            &mut b.z,
-            &mut p.x,
-            &mut p.y,
-            &mut p.z,
-            &mut n.x,
-            &mut n.y,
-            &mut n.z,
-            &mut self.distance,
-        ]
-    }
-
     /// Copy states `at..at + len` of `states` into the first `len` lanes.
     #[inline(always)]
     fn load_states(&mut self, states: &BondStatesMut<'_>, at: usize, len: usize) {
-        for (to, from) in self.state_columns().into_iter().zip(states.columns()) {
+        for (to, from) in self.state.columns_mut().into_iter().zip(states.columns()) {
             if len == BOND_LANES {
                 // a fixed-size copy: vector moves, no call
                 *to = from[at..at + BOND_LANES].try_into().expect("BOND_LANES entries");
@@ -576,37 +541,13 @@ impl BondBatch {
     /// Copy the first `len` lanes to states `at..at + len` of `states`.
     #[inline(always)]
     fn store_states(&mut self, states: &mut BondStatesMut<'_>, at: usize, len: usize) {
-        for (from, to) in self.state_columns().into_iter().zip(states.columns_mut()) {
+        for (from, to) in self.state.columns().into_iter().zip(states.columns_mut()) {
             if len == BOND_LANES {
                 let to: &mut [f64; BOND_LANES] = (&mut to[at..at + BOND_LANES]).try_into().expect("BOND_LANES entries");
                 *to = *from;
             } else {
                 to[at..at + len].copy_from_slice(&from[..len]);
             }
-        }
-    }
-
-    #[inline(always)]
-    fn set_state(&mut self, n: usize, s: &BondState) {
-        self.normal_force[n] = s.normal_force;
-        self.shear.set(n, s.shear_force);
-        self.twist[n] = s.twisting_moment;
-        self.bending.set(n, s.bending_moment);
-        self.preload_shear.set(n, s.preload_shear);
-        self.normal.set(n, s.normal);
-        self.distance[n] = s.distance;
-    }
-
-    #[inline(always)]
-    fn state(&self, n: usize) -> BondState {
-        BondState {
-            normal_force: self.normal_force[n],
-            shear_force: self.shear.get(n),
-            twisting_moment: self.twist[n],
-            bending_moment: self.bending.get(n),
-            preload_shear: self.preload_shear.get(n),
-            normal: self.normal.get(n),
-            distance: self.distance[n],
         }
     }
 
@@ -650,7 +591,7 @@ impl BondBatch {
     fn apply_law<const ADVANCE: bool>(&mut self, dt: f64) {
         for b in 0..BOND_LANES {
             let input = self.input(b);
-            let mut state = self.state(b);
+            let mut state = self.state.get(b);
             let k = self.stiffness(b);
             let damping = [self.damping[0][b], self.damping[1][b]];
             let crack = self.crack(b);
@@ -665,7 +606,7 @@ impl BondBatch {
                 PairRotation::small,
             );
             if ADVANCE {
-                self.set_state(b, &state);
+                self.state.set(b, &state);
             }
             self.set_output(b, &o);
         }
@@ -678,11 +619,11 @@ impl BondBatch {
                 continue;
             }
             let input = self.input(b);
-            let mut state = self.state(b);
+            let mut state = self.state.get(b);
             let k = self.stiffness(b);
             let damping = [self.damping[0][b], self.damping[1][b]];
             let o = bond_force(&mut state, &k, self.preload[b], damping, self.crack(b), &input, dt, advance);
-            self.set_state(b, &state);
+            self.state.set(b, &state);
             self.set_output(b, &o);
         }
     }
@@ -738,7 +679,7 @@ impl PairLoop<'_> {
             batch.gather(self, bond_base + at, len);
             batch.load_states(&states, at, len);
             for n in len..BOND_LANES {
-                batch.set_state(n, &idle_state()); // the block's last run: idle lanes
+                batch.state.set(n, &idle_state()); // the block's last run: idle lanes
             }
             batch.run_law(self.dt, self.update_history);
             if self.update_history {
@@ -746,7 +687,7 @@ impl PairLoop<'_> {
                     if batch.live[n] {
                         continue;
                     }
-                    batch.set_state(n, &states.get(at + n)); // a bond no longer in its slot keeps its state
+                    batch.state.set(n, &states.get(at + n)); // a bond no longer in its slot keeps its state
                 }
                 batch.store_states(&mut states, at, len);
             }
