@@ -10,7 +10,7 @@ use crate::InputError;
 use contact_laws::fidelity::{BondModel, Fidelity};
 use contact_laws::yield_check::YieldCriterion;
 use contact_laws::Elastic;
-use engine::cementation::{CementSpec, Distribution};
+use engine::cementation::{CementSpec, Distribution, GapBonds};
 use engine::contact::HertzMindlin;
 use engine::{Pack, Simulation};
 use serde_json::json;
@@ -44,8 +44,14 @@ impl Default for BenchPhysics {
 }
 
 /// `--bonds`: cement every contact of the pack at step 0 with the shipped scene's epoxy on 10%
-/// of the pore volume (its distribution rule), at `fidelity`.
-fn cement_bench_pack(sim: &mut Simulation, b: &BenchPhysics, fidelity: Fidelity) -> anyhow::Result<serde_json::Value> {
+/// of the pore volume (its distribution rule; the gaps its bridges span too, unless `gaps` is
+/// `None`), at `fidelity`.
+fn cement_bench_pack(
+    sim: &mut Simulation,
+    b: &BenchPhysics,
+    fidelity: Fidelity,
+    gaps: GapBonds,
+) -> anyhow::Result<serde_json::Value> {
     let grain = Elastic::new(b.young / (2.0 * (1.0 + b.poisson)), b.poisson);
     let cement = Elastic::from_bulk_shear(6.8e9, 2.0e9);
     let table = match fidelity {
@@ -67,6 +73,7 @@ fn cement_bench_pack(sim: &mut Simulation, b: &BenchPhysics, fidelity: Fidelity)
         },
         volume_fraction: 0.1,
         distribution: Distribution::EqualVolume,
+        gaps,
         model: &model,
         restitution: b.restitution,
         time_step_safety: 1.0,
@@ -78,11 +85,26 @@ fn cement_bench_pack(sim: &mut Simulation, b: &BenchPhysics, fidelity: Fidelity)
     )
 }
 
-pub fn run(pack: &Path, steps: u64, threads: usize, json_out: bool, bonds: bool, fidelity: &str) -> anyhow::Result<()> {
+pub fn run(
+    pack: &Path,
+    steps: u64,
+    threads: usize,
+    json_out: bool,
+    bonds: bool,
+    fidelity: &str,
+    bond_gaps: &str,
+) -> anyhow::Result<()> {
     if steps == 0 {
         return Err(InputError("--steps must be ≥ 1".into()).into());
     }
     let fidelity: Fidelity = fidelity.parse().map_err(|e: String| InputError(format!("--fidelity: {e}")))?;
+    let gaps = match bond_gaps {
+        "bridged" => GapBonds::Bridged,
+        "none" => GapBonds::None,
+        other => {
+            return Err(InputError(format!("--bond-gaps = {other:?}: valid \"bridged\" or \"none\"")).into());
+        }
+    };
     if threads == 0 || threads > 1024 {
         return Err(InputError(format!("--threads = {threads}: valid 1..=1024")).into());
     }
@@ -93,7 +115,7 @@ pub fn run(pack: &Path, steps: u64, threads: usize, json_out: bool, bonds: bool,
     let (sim, seconds, p0, cemented) = pool.install(|| -> anyhow::Result<_> {
         let mut sim = Simulation::new(&pack, b.density, law, b.time_step, b.skin);
         let p0 = sim.pressure();
-        let cemented = if bonds { Some(cement_bench_pack(&mut sim, &b, fidelity)?) } else { None };
+        let cemented = if bonds { Some(cement_bench_pack(&mut sim, &b, fidelity, gaps)?) } else { None };
         let t = Instant::now();
         // the last step keeps its pair forces for the final pressure (like LIGGGHTS' thermo)
         for _ in 1..steps {
@@ -132,6 +154,7 @@ pub fn run(pack: &Path, steps: u64, threads: usize, json_out: bool, bonds: bool,
         out["bonds_intact"] = json!(sim.bonds.intact());
         // the scene rule bonds the gaps its cement spans, not only the touching contacts
         out["bonds_across_gaps"] = json!(sim.bonds.geometry.iter().filter(|g| g.gap > 0.0).count());
+        out["bond_gaps"] = json!(bond_gaps);
         out["fidelity"] = c["fidelity"].clone();
         out["bond_formation_seconds"] = c["formation_seconds"].clone();
     }

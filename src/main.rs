@@ -250,6 +250,10 @@ The crushing onset is the lowest curve pressure at which at least 1% of the orig
         /// Fidelity of the bonds' properties: exact, table, fit or punch
         #[arg(long, default_value = "table", requires = "bonds")]
         fidelity: String,
+        /// Which near-contacts the cement also bonds: bridged (the scene's default: the gaps a
+        /// pendular bridge of the bond's volume spans) or none (the touching contacts only)
+        #[arg(long, default_value = "bridged", requires = "bonds")]
+        bond_gaps: String,
     },
     /// Draw traction profiles for a family of cement stiffnesses into a PNG.
     #[command(
@@ -341,8 +345,8 @@ fn main() -> ExitCode {
                 view_cmd::view(trajectory, &dest, viewer, *every, *quiet)
             })
         }
-        Command::Bench { pack, steps, threads, json, bonds, fidelity } => {
-            bench_cmd::run(pack, *steps, *threads, *json, *bonds, fidelity)
+        Command::Bench { pack, steps, threads, json, bonds, fidelity, bond_gaps } => {
+            bench_cmd::run(pack, *steps, *threads, *json, *bonds, fidelity, bond_gaps)
         }
         Command::Tradeoff { what, bonds, seed, resolutions, out, particles, threads, quiet } => {
             if what == "contact-laws" {

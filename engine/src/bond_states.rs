@@ -6,8 +6,8 @@ use crate::contact::bond::BondState;
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
-/// The number of columns of a [`BondState`] (15 `f64`).
-pub const COLUMNS: usize = 15;
+/// The number of columns of a [`BondState`] (13 `f64`).
+pub const COLUMNS: usize = 13;
 
 /// One column of [`StateColumns`]: a `Vec`, a slice or an array of `f64`.
 pub trait Column {
@@ -29,13 +29,11 @@ impl<T: AsRef<[f64]> + AsMut<[f64]>> Column for T {
 /// The components of [`BondState`], one column each (vectors as three columns x, y, z).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct StateColumns<T> {
-    pub normal_force: T,
     pub shear_force: [T; 3],
     pub twisting_moment: T,
     pub bending_moment: [T; 3],
     pub preload_shear: [T; 3],
     pub normal: [T; 3],
-    pub distance: T,
 }
 
 /// The states of all bonds, indexed by bond.
@@ -52,13 +50,11 @@ impl<T> StateColumns<T> {
         let [px, py, pz] = self.preload_shear;
         let [nx, ny, nz] = self.normal;
         StateColumns {
-            normal_force: f(self.normal_force),
             shear_force: [f(sx), f(sy), f(sz)],
             twisting_moment: f(self.twisting_moment),
             bending_moment: [f(bx), f(by), f(bz)],
             preload_shear: [f(px), f(py), f(pz)],
             normal: [f(nx), f(ny), f(nz)],
-            distance: f(self.distance),
         }
     }
 
@@ -69,13 +65,11 @@ impl<T> StateColumns<T> {
         let [px, py, pz] = &mut self.preload_shear;
         let [nx, ny, nz] = &mut self.normal;
         StateColumns {
-            normal_force: &mut self.normal_force,
             shear_force: [sx, sy, sz],
             twisting_moment: &mut self.twisting_moment,
             bending_moment: [bx, by, bz],
             preload_shear: [px, py, pz],
             normal: [nx, ny, nz],
-            distance: &mut self.distance,
         }
     }
 }
@@ -84,23 +78,7 @@ impl<T> StateColumns<T> {
     /// The columns in [`map`](Self::map)'s order.
     pub fn columns(&self) -> [&T; COLUMNS] {
         let (s, b, p, n) = (&self.shear_force, &self.bending_moment, &self.preload_shear, &self.normal);
-        [
-            &self.normal_force,
-            &s[0],
-            &s[1],
-            &s[2],
-            &self.twisting_moment,
-            &b[0],
-            &b[1],
-            &b[2],
-            &p[0],
-            &p[1],
-            &p[2],
-            &n[0],
-            &n[1],
-            &n[2],
-            &self.distance,
-        ]
+        [&s[0], &s[1], &s[2], &self.twisting_moment, &b[0], &b[1], &b[2], &p[0], &p[1], &p[2], &n[0], &n[1], &n[2]]
     }
 
     /// The columns in [`map`](Self::map)'s order, mutably.
@@ -109,23 +87,7 @@ impl<T> StateColumns<T> {
         let [bx, by, bz] = &mut self.bending_moment;
         let [px, py, pz] = &mut self.preload_shear;
         let [nx, ny, nz] = &mut self.normal;
-        [
-            &mut self.normal_force,
-            sx,
-            sy,
-            sz,
-            &mut self.twisting_moment,
-            bx,
-            by,
-            bz,
-            px,
-            py,
-            pz,
-            nx,
-            ny,
-            nz,
-            &mut self.distance,
-        ]
+        [sx, sy, sz, &mut self.twisting_moment, bx, by, bz, px, py, pz, nx, ny, nz]
     }
 }
 
@@ -146,13 +108,11 @@ impl<T> StateColumns<T> {
     /// Columns made by `f`, in [`map`](Self::map)'s order.
     fn default_from(mut f: impl FnMut() -> T) -> Self {
         StateColumns {
-            normal_force: f(),
             shear_force: [f(), f(), f()],
             twisting_moment: f(),
             bending_moment: [f(), f(), f()],
             preload_shear: [f(), f(), f()],
             normal: [f(), f(), f()],
-            distance: f(),
         }
     }
 }
@@ -163,13 +123,11 @@ impl<T: Column> StateColumns<T> {
     pub fn get(&self, i: usize) -> BondState {
         let v = |c: &[T; 3]| DVec3::new(c[0].at(i), c[1].at(i), c[2].at(i));
         BondState {
-            normal_force: self.normal_force.at(i),
             shear_force: v(&self.shear_force),
             twisting_moment: self.twisting_moment.at(i),
             bending_moment: v(&self.bending_moment),
             preload_shear: v(&self.preload_shear),
             normal: v(&self.normal),
-            distance: self.distance.at(i),
         }
     }
 
@@ -181,23 +139,21 @@ impl<T: Column> StateColumns<T> {
             c[1].put(i, v.y);
             c[2].put(i, v.z);
         }
-        self.normal_force.put(i, s.normal_force);
         put3(&mut self.shear_force, i, s.shear_force);
         self.twisting_moment.put(i, s.twisting_moment);
         put3(&mut self.bending_moment, i, s.bending_moment);
         put3(&mut self.preload_shear, i, s.preload_shear);
         put3(&mut self.normal, i, s.normal);
-        self.distance.put(i, s.distance);
     }
 }
 
 impl BondStates {
     pub fn len(&self) -> usize {
-        self.normal_force.len()
+        self.twisting_moment.len()
     }
 
     pub fn is_empty(&self) -> bool {
-        self.normal_force.is_empty()
+        self.twisting_moment.is_empty()
     }
 
     pub fn push(&mut self, s: &BondState) {
@@ -219,11 +175,11 @@ impl BondStates {
 
 impl<'a> BondStatesMut<'a> {
     pub fn len(&self) -> usize {
-        self.normal_force.len()
+        self.twisting_moment.len()
     }
 
     pub fn is_empty(&self) -> bool {
-        self.normal_force.is_empty()
+        self.twisting_moment.is_empty()
     }
 
     /// Entries `..mid` and `mid..`.
@@ -243,13 +199,11 @@ mod tests {
 
     fn state(x: f64) -> BondState {
         BondState {
-            normal_force: x,
             shear_force: DVec3::new(x + 1.0, x + 2.0, x + 3.0),
             twisting_moment: x + 4.0,
             bending_moment: DVec3::new(x + 5.0, x + 6.0, x + 7.0),
             preload_shear: DVec3::new(x + 8.0, x + 9.0, x + 10.0),
             normal: DVec3::new(x + 11.0, x + 12.0, x + 13.0),
-            distance: x + 14.0,
         }
     }
 
@@ -274,6 +228,6 @@ mod tests {
         b.set(3, &state(-1.0));
         assert_eq!(r.get(8), state(-1.0));
         let columns = r.columns();
-        assert_eq!((columns[0][8], columns[4][8], columns[COLUMNS - 1][8]), (-1.0, 3.0, 13.0));
+        assert_eq!((columns[0][8], columns[3][8], columns[COLUMNS - 1][8]), (0.0, 3.0, 12.0));
     }
 }

@@ -15,13 +15,34 @@
 //! and friction only, [`crate::contact::bond`]) until one of its grains is crushed.
 
 use crate::bond_states::BondStates;
-use crate::contact::bond::{BondState, BondStiffness};
+use crate::contact::bond::{normal_increment, BondConstants, BondState, BondStiffness, Crack};
 use crate::neighbor::{owns, NeighborList};
 use crate::pair_state::PairKey;
 use contact_laws::yield_check::{FailureMode, YieldCriterion, YieldLocation};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
+
+/// The smallest `f32` not below `x` (NaN stays NaN; beyond `f32::MAX`, infinity).
+pub fn f32_at_least(x: f64) -> f32 {
+    let f = x as f32;
+    if (f as f64) < x {
+        next_up(f)
+    } else {
+        f
+    }
+}
+
+/// The next `f32` above a finite `f` (`f32::next_up`, which needs Rust 1.86; MSRV is 1.85).
+fn next_up(f: f32) -> f32 {
+    if f == 0.0 {
+        f32::from_bits(1)
+    } else if f > 0.0 {
+        f32::from_bits(f.to_bits() + 1)
+    } else {
+        f32::from_bits(f.to_bits() - 1)
+    }
+}
 
 /// "No bond" in [`NeighborList::bond`].
 pub const NO_BOND: u32 = u32::MAX;
@@ -74,8 +95,6 @@ pub struct BondGeometry {
     pub equivalent_radius: f64,
     /// volume of its cement, m³
     pub cement_volume: f64,
-    /// centre distance when the cement set, m
-    pub formed_distance: f64,
     /// Hertz elastic energy of the direct contact when the cement set, J
     pub formed_energy: f64,
     /// the step the cement set
@@ -234,11 +253,14 @@ pub struct Bonds {
     pub damping: Vec<[f64; 2]>,
     /// direct-contact normal force when the cement set, N
     pub preload: Vec<f64>,
+    /// centre distance when the cement set, m (the normal force is `k_n (r_0 − r)`)
+    pub formed_distance: Vec<f64>,
     /// the dynamic state, as seen from the owner (`owner_is_lo`), one array per component
     pub state: BondStates,
     pub points: Vec<YieldPoints>,
-    /// bound coefficients of the yield check (`contact_laws::yield_check::screening_coefficients`)
-    pub screen: Vec<[f64; 4]>,
+    /// bound coefficients of the yield check (`contact_laws::yield_check::screening_coefficients`),
+    /// each rounded up to an `f32` ([`f32_at_least`]: the bound stays a bound, in half the bytes)
+    pub screen: Vec<[f32; 4]>,
     pub geometry: Vec<BondGeometry>,
     pub cements: Vec<Cement>,
     /// every bond that broke, in the order it broke
@@ -254,6 +276,32 @@ impl Bonds {
     /// Bond `b` is alive and its cement has not yielded.
     pub fn is_intact(&self, b: usize) -> bool {
         self.alive[b] && !self.is_cracked(b)
+    }
+
+    /// Bond `b`'s constants: stiffnesses, preload, distance at formation, damping, crack.
+    pub fn constants(&self, b: usize) -> BondConstants {
+        let crack = if self.is_cracked(b) {
+            let friction = match self.cements[self.geometry[b].cement as usize].after_failure {
+                AfterFailure::Confined { friction } => friction,
+                AfterFailure::Contact => 0.0,
+            };
+            Crack { cracked: true, friction }
+        } else {
+            Crack::INTACT
+        };
+        BondConstants {
+            stiffness: self.stiffness[b],
+            preload: self.preload[b],
+            formed_distance: self.formed_distance[b],
+            damping: self.damping[b],
+            crack,
+        }
+    }
+
+    /// The normal force increment bond `b`'s cement carries at centre distance `r`, N
+    /// (compression positive; [`normal_increment`]).
+    pub fn normal_increment(&self, b: usize, r: f64) -> f64 {
+        normal_increment(self.stiffness[b].normal, self.formed_distance[b], r)
     }
 
     /// Bond `b`'s cement yielded and stays as cracked cement.
@@ -287,7 +335,8 @@ impl Bonds {
                 &b.points,
                 b.geometry.cement_radius,
                 &cement.criterion,
-            );
+            )
+            .map(f32_at_least);
             let (key, flipped) = PairKey::oriented(b.ids[0], b.ids[1]);
             if existing.contains(&key) {
                 return Err(format!("grains {} and {} are bonded already", key.lo, key.hi));
@@ -303,10 +352,10 @@ impl Bonds {
             self.stiffness.push(b.stiffness);
             self.damping.push(b.damping);
             self.preload.push(b.preload);
+            self.formed_distance.push(d.length());
             self.state.push(&BondState {
                 preload_shear: seen_from_lo(b.preload_shear),
                 normal: d.normalize(),
-                distance: d.length(),
                 ..Default::default()
             });
             self.points.push(b.points);
@@ -377,6 +426,7 @@ impl Bonds {
         self.stiffness = take(&self.stiffness, &order);
         self.damping = take(&self.damping, &order);
         self.preload = take(&self.preload, &order);
+        self.formed_distance = take(&self.formed_distance, &order);
         self.state = self.state.take(&order);
         self.points = take(&self.points, &order);
         self.screen = take(&self.screen, &order);
@@ -484,5 +534,23 @@ impl Bonds {
                 + crate::bond_states::COLUMNS * size_of::<f64>()
                 + size_of::<YieldPoints>()
                 + size_of::<BondGeometry>())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{f32_at_least, next_up};
+
+    /// The rounded screening coefficient is never below the exact one, and within one f32 ulp.
+    #[test]
+    fn f32_at_least_rounds_up_by_at_most_one_ulp() {
+        for x in [1.0 / 3.0, 2.0f64.sqrt(), 1e-30, 7.123456789e12, 1.0, 0.0, 3e38] {
+            let f = f32_at_least(x);
+            assert!(f as f64 >= x, "{x}: {f}");
+            assert!((f as f64 - x) <= (next_up(f) - f) as f64, "{x}: {f}");
+        }
+        assert_eq!(f32_at_least(1e300), f32::INFINITY);
+        assert!(f32_at_least(f64::NAN).is_nan());
+        assert_eq!((next_up(1.0), next_up(-1.0)), (1.0 + f32::EPSILON, -1.0 + f32::EPSILON / 2.0));
     }
 }

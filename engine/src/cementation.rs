@@ -18,13 +18,16 @@
 //! and `b` solves `V(b) = V_bond` (bisection to 1e-12 relative): the deposited volumes add up
 //! to the requested one exactly, up to that tolerance (the report shows both).
 //!
-//! **Which pairs.** Every contact (overlap > 0) and every near-contact whose surface gap `g`
+//! **Which pairs** ([`GapBonds`]). Every contact (overlap > 0) and — by default
+//! (`Bridged`) — every near-contact whose surface gap `g`
 //! a liquid bridge of the bond's volume spans before it cures: `g ≤ V_bond^{1/3}`, the rupture
 //! distance of a pendular bridge of zero contact angle (Lian, Thornton & Adams 1993, J. Colloid
 //! Interface Sci. 161, 138), and no wider than the contact laws' thin-layer range `h0 ≤ 0.1
 //! R_eq`. With equal volumes the bridge distance and the number of bonds depend on each other:
-//! iterated to a fixed point. Contacts whose Hertz radius is below 1% of `b` (the tables'
-//! range) are cemented as point contacts; gaps below 1e-6 R_eq likewise.
+//! iterated to a fixed point. With `GapBonds::None` only the contacts are cemented (the
+//! contact-cement scheme's own assumption: cement at the grain contacts). Contacts whose
+//! Hertz radius is below 1% of `b` (the tables' range) are cemented as point contacts; gaps
+//! below 1e-6 R_eq likewise.
 //!
 //! **Properties.** Each bond's stiffnesses and tractions per unit load come from the contact
 //! laws at the chosen fidelity (exact, table, fit, punch), evaluated once at formation; the
@@ -56,6 +59,17 @@ pub enum Distribution {
     EqualRatio,
 }
 
+/// Which near-contacts (grains apart) the cement bonds.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GapBonds {
+    /// every gap a pendular bridge of the bond's volume spans (Lian, Thornton & Adams 1993)
+    #[default]
+    Bridged,
+    /// none: only the touching contacts are cemented
+    None,
+}
+
 /// A cementation: the cement and how much of it.
 pub struct CementSpec<'m> {
     pub name: String,
@@ -63,6 +77,8 @@ pub struct CementSpec<'m> {
     /// fraction of the current pore volume, (0, 1]
     pub volume_fraction: f64,
     pub distribution: Distribution,
+    /// which near-contacts become bonds
+    pub gaps: GapBonds,
     /// bond properties at the chosen fidelity (holds the grain and cement moduli)
     pub model: &'m BondModel<'m>,
     /// restitution coefficient of the bonds' viscous damping, (0, 1]
@@ -356,7 +372,6 @@ pub fn form_bond(
             gap: if let Geometry::Separated { half_gap } = geometry.geometry { half_gap } else { 0.0 },
             equivalent_radius: r_eq,
             cement_volume: ring_volume(geometry.geometry, r_eq, geometry.cement_radius),
-            formed_distance: d.length(),
             formed_energy: energy,
             formed_step: sim.step_count,
             cement,
@@ -408,7 +423,9 @@ pub fn cement(sim: &mut Simulation, spec: &CementSpec) -> Result<CementReport, C
         })
         .collect();
     // the bonds: contacts, and gaps a bridge of the bond's volume spans (fixed point)
-    let spans = |c: &Candidate, volume: f64| c.gap < 0.0 || (c.gap <= volume.cbrt() && c.gap / 2.0 <= 0.1 * c.r_eq);
+    let bridged = spec.gaps == GapBonds::Bridged;
+    let spans =
+        |c: &Candidate, volume: f64| c.gap < 0.0 || (bridged && c.gap <= volume.cbrt() && c.gap / 2.0 <= 0.1 * c.r_eq);
     let mut count = contacts;
     let mut chosen: Vec<Candidate> = Vec::new();
     for _ in 0..50 {

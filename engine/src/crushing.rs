@@ -115,9 +115,9 @@ pub fn surface_loads(sim: &Simulation, poisson: f64) -> Vec<SurfaceLoad> {
                     g.cement_radius,
                     // cracked cement carries no tension: its total normal load is ≥ 0
                     if bonds.is_cracked(b) {
-                        bonds.state.normal_force[b].max(-bonds.preload[b])
+                        bonds.normal_increment(b, r).max(-bonds.preload[b])
                     } else {
-                        bonds.state.normal_force[b]
+                        bonds.normal_increment(b, r)
                     },
                     g.inner_load_fraction,
                     g.contact_edge_traction,

@@ -17,7 +17,7 @@ use crate::bond_states::{BondStatesMut, StateColumns};
 use crate::bonds::{BondGeometry, Cement, YieldPoints, NO_BOND};
 use crate::cell::VelocityGradient;
 use crate::contact::bond::{
-    bond_force, bond_force_with, spin_angle, BondInput, BondState, BondStiffness, Crack, PairRotation,
+    bond_force, bond_force_with, spin_angle, BondConstants, BondInput, BondState, BondStiffness, Crack, PairRotation,
 };
 use crate::contact::{rolling, HertzMindlin, PairConstants, PairInput, PairOutput};
 use crate::neighbor::{PeriodicImage, PeriodicShifts};
@@ -66,8 +66,9 @@ pub struct BondView<'a> {
     pub stiffness: &'a [BondStiffness],
     pub damping: &'a [[f64; 2]],
     pub preload: &'a [f64],
+    pub formed_distance: &'a [f64],
     pub points: &'a [YieldPoints],
-    pub screen: &'a [[f64; 4]],
+    pub screen: &'a [[f32; 4]],
     pub geometry: &'a [BondGeometry],
     pub cements: &'a [Cement],
     /// bonds whose cement cracked and stays ([`crate::bonds::Bonds::cracked`]; may be
@@ -419,6 +420,7 @@ struct BondBatch {
     k: [[f64; BOND_LANES]; 4],
     damping: [[f64; BOND_LANES]; 2],
     preload: [f64; BOND_LANES],
+    formed_distance: [f64; BOND_LANES],
     cracked: [bool; BOND_LANES],
     crack_friction: [f64; BOND_LANES],
     /// the bonds' states, copied in from their columns and back (contiguous copies)
@@ -439,7 +441,7 @@ thread_local! {
 /// A bond state that makes the law finite (a unit separation along x), for the lanes past a
 /// block's last bond.
 fn idle_state() -> BondState {
-    BondState { normal: DVec3::X, distance: 1.0, ..Default::default() }
+    BondState { normal: DVec3::X, ..Default::default() }
 }
 
 impl BondBatch {
@@ -470,6 +472,7 @@ impl BondBatch {
             k: [[0.0; BOND_LANES]; 4],
             damping: [[0.0; BOND_LANES]; 2],
             preload: [0.0; BOND_LANES],
+            formed_distance: [1.0; BOND_LANES],
             cracked: [false; BOND_LANES],
             crack_friction: [0.0; BOND_LANES],
             state: StateColumns::default(),
@@ -511,6 +514,7 @@ impl BondBatch {
             (self.k[0][n], self.k[1][n], self.k[2][n], self.k[3][n]) = (s.normal, s.shear, s.twisting, s.bending);
             (self.damping[0][n], self.damping[1][n]) = (v.damping[b][0], v.damping[b][1]);
             self.preload[n] = v.preload[b];
+            self.formed_distance[n] = v.formed_distance[b];
             let cracked = v.cracked.get(b).copied().unwrap_or(false);
             self.cracked[n] = cracked;
             // the cold geometry (a cache line per bond) is read only for a cracked bond
@@ -564,13 +568,19 @@ impl BondBatch {
     }
 
     #[inline(always)]
-    fn stiffness(&self, b: usize) -> BondStiffness {
-        BondStiffness { normal: self.k[0][b], shear: self.k[1][b], twisting: self.k[2][b], bending: self.k[3][b] }
-    }
-
-    #[inline(always)]
-    fn crack(&self, b: usize) -> Crack {
-        Crack { cracked: self.cracked[b], friction: self.crack_friction[b] }
+    fn constants(&self, b: usize) -> BondConstants {
+        BondConstants {
+            stiffness: BondStiffness {
+                normal: self.k[0][b],
+                shear: self.k[1][b],
+                twisting: self.k[2][b],
+                bending: self.k[3][b],
+            },
+            preload: self.preload[b],
+            formed_distance: self.formed_distance[b],
+            damping: [self.damping[0][b], self.damping[1][b]],
+            crack: Crack { cracked: self.cracked[b], friction: self.crack_friction[b] },
+        }
     }
 
     #[inline(always)]
@@ -592,19 +602,7 @@ impl BondBatch {
         for b in 0..BOND_LANES {
             let input = self.input(b);
             let mut state = self.state.get(b);
-            let k = self.stiffness(b);
-            let damping = [self.damping[0][b], self.damping[1][b]];
-            let crack = self.crack(b);
-            let o = bond_force_with::<ADVANCE>(
-                &mut state,
-                &k,
-                self.preload[b],
-                damping,
-                crack,
-                &input,
-                dt,
-                PairRotation::small,
-            );
+            let o = bond_force_with::<ADVANCE>(&mut state, &self.constants(b), &input, dt, PairRotation::small);
             if ADVANCE {
                 self.state.set(b, &state);
             }
@@ -620,9 +618,7 @@ impl BondBatch {
             }
             let input = self.input(b);
             let mut state = self.state.get(b);
-            let k = self.stiffness(b);
-            let damping = [self.damping[0][b], self.damping[1][b]];
-            let o = bond_force(&mut state, &k, self.preload[b], damping, self.crack(b), &input, dt, advance);
+            let o = bond_force(&mut state, &self.constants(b), &input, dt, advance);
             self.state.set(b, &state);
             self.set_output(b, &o);
         }
@@ -676,6 +672,7 @@ impl PairLoop<'_> {
         let mut at = 0;
         while at < count {
             let len = (count - at).min(BOND_LANES);
+            prefetch_run(self, &states, bond_base, at + PREFETCH_AHEAD, count);
             batch.gather(self, bond_base + at, len);
             batch.load_states(&states, at, len);
             for n in len..BOND_LANES {
@@ -731,8 +728,10 @@ impl PairLoop<'_> {
             if !self.update_history || batch.cracked[b] {
                 continue; // no yield check on set-up calls, nor for cement that failed already
             }
-            let (l, a) =
-                ([batch.loads[0][b], batch.loads[1][b], batch.loads[2][b], batch.loads[3][b]], &v.screen[bond]);
+            let (l, a) = (
+                [batch.loads[0][b], batch.loads[1][b], batch.loads[2][b], batch.loads[3][b]],
+                v.screen[bond].map(f64::from),
+            );
             if l[0].abs() * a[0] + l[1] * a[1] + l[2] * a[2] + l[3] * a[3] < 1.0 {
                 continue;
             }
@@ -745,6 +744,43 @@ impl PairLoop<'_> {
                 yielded.push(YieldEvent { bond: bond as u32, location, failure, stress_ratio });
             }
         }
+    }
+}
+
+/// How far ahead (bonds) the bond loop asks for its streams.
+const PREFETCH_AHEAD: usize = 2 * BOND_LANES;
+
+/// Ask the memory system for the state columns and constants of the run at `at`.
+#[inline(always)]
+fn prefetch_run(l: &PairLoop, states: &BondStatesMut<'_>, bond_base: usize, at: usize, count: usize) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        if at + BOND_LANES > count {
+            return;
+        }
+        #[inline(always)]
+        fn lines<T>(s: &[T], from: usize, n: usize) {
+            let bytes = n * std::mem::size_of::<T>();
+            let p = s[from..from + n].as_ptr() as *const i8;
+            let mut o = 0;
+            while o < bytes {
+                // SAFETY: prefetch has no effect on memory; the address is inside the slice
+                unsafe { _mm_prefetch(p.add(o), _MM_HINT_T0) };
+                o += 64;
+            }
+        }
+        for c in states.columns() {
+            lines(c, at, BOND_LANES);
+        }
+        let b = bond_base + at;
+        let v = &l.bonds;
+        lines(v.stiffness, b, BOND_LANES);
+        lines(v.screen, b, BOND_LANES);
+        lines(v.damping, b, BOND_LANES);
+        lines(v.preload, b, BOND_LANES);
+        lines(v.formed_distance, b, BOND_LANES);
+        lines(v.slot, b, BOND_LANES);
     }
 }
 

@@ -632,6 +632,7 @@ impl Simulation {
                 stiffness: &bonds.stiffness,
                 damping: &bonds.damping,
                 preload: &bonds.preload,
+                formed_distance: &bonds.formed_distance,
                 points: &bonds.points,
                 screen: &bonds.screen,
                 geometry: &bonds.geometry,
@@ -854,15 +855,9 @@ impl Simulation {
             if let Some(&b) = nl.bond.get(k).filter(|b| **b != NO_BOND) {
                 // a bond: its springs, the preload's work and the Hertz energy it set with
                 let (b, bonds) = (b as usize, &self.bonds);
-                let g = &bonds.geometry[b];
-                elastic += g.formed_energy
-                    + bond_energy(
-                        &bonds.state.get(b),
-                        &bonds.stiffness[b],
-                        bonds.preload[b],
-                        g.formed_distance,
-                        bonds.is_cracked(b),
-                    );
+                let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
+                let r = self.cell.minimum_image(p.position[i] - p.position[j]).length();
+                elastic += bonds.geometry[b].formed_energy + bond_energy(&bonds.state.get(b), &bonds.constants(b), r);
                 continue;
             }
             let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);

@@ -306,10 +306,15 @@ fn a_rigid_rotation_of_a_loaded_bond_changes_no_magnitude() {
                 DVec3::new(-5.0, 2.5, 0.0),
             );
         }
+        // the normal increment k_n (r_0 − r) at the current centre distance
+        let normal = |s: &Simulation| {
+            let p = &s.particles.position;
+            s.bonds.normal_increment(0, s.cell.minimum_image(p[0] - p[1]).length())
+        };
         let loads = |s: &Simulation| {
             let st = &s.bonds.state.get(0);
             [
-                s.bonds.preload[0] + st.normal_force,
+                s.bonds.preload[0] + normal(s),
                 st.shear_force.length(),
                 st.twisting_moment.abs(),
                 st.bending_moment.length(),
@@ -318,7 +323,7 @@ fn a_rigid_rotation_of_a_loaded_bond_changes_no_magnitude() {
         let ratio = |s: &Simulation| {
             let st = &s.bonds.state.get(0);
             let l = BondLoads {
-                normal_force: st.normal_force,
+                normal_force: normal(s),
                 shear_force: st.shear_force.length(),
                 twisting_moment: st.twisting_moment.abs(),
                 bending_moment: st.bending_moment.length(),

@@ -16,7 +16,9 @@ pub const MAGIC: &[u8; 8] = b"CEMDEMCK";
 /// Bumped whenever the meaning or layout of a stored field changes (MessagePack stores structs
 /// as arrays, so a new field mid-struct shifts the rest). 2: bonds' cracked cement
 /// (`Bonds::cracked`, `Cement::after_failure`), `cracked_bonds` in measures and curve points.
-pub const FORMAT_VERSION: u32 = 3;
+/// 3: bond states in columns. 4: the bond's normal force telescoped from `Bonds::formed_distance`
+/// (no normal-force or distance state).
+pub const FORMAT_VERSION: u32 = 4;
 const HEADER: usize = 8 + 4 + 8 + 32;
 
 /// What a checkpoint holds.

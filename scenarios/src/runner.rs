@@ -327,6 +327,9 @@ pub struct CementRecord {
     pub poisson: f64,
     pub fidelity: String,
     pub distribution: engine::cementation::Distribution,
+    /// which near-contacts were bonded
+    #[serde(default)]
+    pub gaps: engine::cementation::GapBonds,
     pub strength: contact_laws::yield_check::YieldCriterion,
     pub strength_source: String,
     /// the table file used (fidelity "table")
@@ -414,6 +417,7 @@ fn cement_stage(
         criterion: c.strength,
         volume_fraction: c.volume_fraction,
         distribution: c.distribution,
+        gaps: c.gaps,
         model: &model,
         restitution: scene.material.restitution,
         time_step_safety: scene.time.safety,
@@ -457,6 +461,7 @@ fn cement_stage(
         poisson: c.poisson,
         fidelity: c.fidelity.name().into(),
         distribution: c.distribution,
+        gaps: c.gaps,
         strength: c.strength,
         strength_source: c.strength_source.clone(),
         table: table.map(|t| t.1.display().to_string()),

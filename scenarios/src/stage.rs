@@ -6,7 +6,7 @@
 //! | `strain` | `axis`, `strain`, `rate`, `lateral = "oedometric" \| "triaxial"`, `lateral_stress` | strain one axis at `rate` (1/s) until its strain has changed by `strain` (negative shortens); the lateral axes held at zero strain (oedometric) or at `lateral_stress` (triaxial; default the current mean lateral stress); shear stress held at zero |
 //! | `relax` | `hold = "stress" \| "strain"` | hold the stress at the start of the stage (servo) or the cell fixed until equilibrium |
 //! | `checkpoint` | `file` (default `stage_N.ckpt`) | write a checkpoint of the run to `DIR/file` |
-//! | `cement` | cement moduli (`bulk_modulus` + `shear_modulus`, …), `volume_fraction`, `strength = { criterion = …, … }`, `strength_source`, `distribution`, `fidelity`, `table_resolution`, `after_failure` (`contact` \| `confined`), `crack_friction` | deposit cement on the current contacts and narrow gaps: they become bonds (`engine::cementation`) |
+//! | `cement` | cement moduli (`bulk_modulus` + `shear_modulus`, …), `volume_fraction`, `strength = { criterion = …, … }`, `strength_source`, `distribution`, `gaps` (`bridged` \| `none`), `fidelity`, `table_resolution`, `after_failure` (`contact` \| `confined`), `crack_friction` | deposit cement on the current contacts and narrow gaps: they become bonds (`engine::cementation`) |
 //! | `probe` | `strain` (default 1e-5), `modes` (default `["isotropic", "axial", "shear"]`), `relax` (default true), `unbalanced_force` (default 1e-5), `max_steps`, `fluid_modulus` + `fluid_density` (Gassmann, optional), `label` | measure K, G, Vp, Vs of the current state by small strains of both signs, affine and relaxed, with the uniform-strain sum and the closed-form theory; the state is left as it was (`engine::probe`) |
 //! | `snapshot` | `name` (default `"snapshot"`) | remember the current state |
 //! | `restore` | `name` (default `"snapshot"`) | go back to a remembered state (e.g. to cement the same precompacted pack with another cement volume) |
@@ -116,6 +116,10 @@ pub struct CementStage {
     /// fraction of the current pore volume, (0, 1]
     pub volume_fraction: f64,
     pub distribution: engine::cementation::Distribution,
+    /// which near-contacts become bonds: `"bridged"` (default: the gaps a pendular bridge of
+    /// the bond's volume spans) or `"none"` (the touching contacts only)
+    #[serde(default)]
+    pub gaps: engine::cementation::GapBonds,
     pub fidelity: contact_laws::fidelity::Fidelity,
     /// grid-size multiplier of the table (fidelity "table"), 1..=8
     pub table_resolution: usize,
@@ -477,6 +481,10 @@ fn parse_cement(f: &mut Fields) -> Result<CementStage, SceneError> {
         Some("equal_ratio") => engine::cementation::Distribution::EqualRatio,
         _ => engine::cementation::Distribution::EqualVolume,
     };
+    let gaps = match f.word("gaps", &["bridged", "none"])?.as_deref() {
+        Some("none") => engine::cementation::GapBonds::None,
+        _ => engine::cementation::GapBonds::Bridged,
+    };
     let fidelity = match f.word("fidelity", &["exact", "table", "fit", "punch"])? {
         Some(w) => w.parse::<Fidelity>().expect("checked"),
         None => Fidelity::Table,
@@ -575,6 +583,7 @@ fn parse_cement(f: &mut Fields) -> Result<CementStage, SceneError> {
         poisson,
         volume_fraction,
         distribution,
+        gaps,
         fidelity,
         table_resolution: table_resolution as usize,
         strength,

@@ -15,8 +15,9 @@
 //! its normal stiffness.
 //!
 //! **Increments** (over one step, `c_i = R_i − δ/2` the lever arms as for Hertz–Mindlin):
-//! * normal: `ΔF_n = k_n (r_prev − r)` from the change of the centre distance (compression
-//!   positive; exact telescoping, so `F_n − F_n0 = k_n (r_0 − r)` to rounding);
+//! * normal: `ΔF_n = k_n (r_0 − r)` from the centre distance `r_0` when the cement set
+//!   (compression positive): the sum of the increments `k_n (r_prev − r)` telescoped, so
+//!   nothing is accumulated;
 //! * shear: `ΔF_s = −k_s v_t dt`, `v_t` the tangential relative velocity of the contact point
 //!   (translations, the affine field and `c_i ω_i + c_j ω_j`);
 //! * twist: `ΔM_t = −k_t (ω_rel·n) dt` about `n` (kept as a scalar: the twisting moment lies
@@ -53,11 +54,10 @@ impl BondStiffness {
     }
 }
 
-/// What a bond carries between steps, as seen from its owner grain `i`.
+/// What a bond carries between steps, as seen from its owner grain `i`. (Its normal force
+/// needs no state: [`normal_increment`].)
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct BondState {
-    /// accumulated normal force increment since cementation, N (compression positive)
-    pub normal_force: f64,
     /// accumulated shear force increment on `i`, N
     pub shear_force: DVec3,
     /// accumulated twisting moment on `i` about the normal: the moment is
@@ -69,22 +69,18 @@ pub struct BondState {
     pub preload_shear: DVec3,
     /// unit normal `(x_i − x_j)/r` at the last step
     pub normal: DVec3,
-    /// centre distance at the last step, m
-    pub distance: f64,
 }
 
 impl BondState {
     /// The state as seen from the other grain: every vector negated (exactly).
     pub fn flipped(&self) -> Self {
         BondState {
-            normal_force: self.normal_force,
             shear_force: -self.shear_force,
             // the moment vector is negated with the normal it lies along: the scalar is kept
             twisting_moment: self.twisting_moment,
             bending_moment: -self.bending_moment,
             preload_shear: -self.preload_shear,
             normal: -self.normal,
-            distance: self.distance,
         }
     }
 }
@@ -100,6 +96,26 @@ pub struct Crack {
 
 impl Crack {
     pub const INTACT: Crack = Crack { cracked: false, friction: 0.0 };
+}
+
+/// What a bond keeps from its formation: its stiffnesses, the direct contact's normal force
+/// when the cement set (the preload, N), the centre distance then (`r_0`, m), its viscous
+/// damping `(γ_n, γ_s)` (kg/s) and whether its cement cracked.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BondConstants {
+    pub stiffness: BondStiffness,
+    pub preload: f64,
+    pub formed_distance: f64,
+    pub damping: [f64; 2],
+    pub crack: Crack,
+}
+
+/// The normal force the bond's cement carries at centre distance `r`: `k_n (r_0 − r)`, N
+/// (compression positive; the increments `k_n (r_prev − r)` of every step since cementation,
+/// summed).
+#[inline(always)]
+pub fn normal_increment(k_normal: f64, formed_distance: f64, r: f64) -> f64 {
+    k_normal * (formed_distance - r)
 }
 
 /// What the law needs of the pair this step.
@@ -200,26 +216,15 @@ pub fn rotate_with_pair(v: DVec3, n_old: DVec3, n_new: DVec3, spin: f64) -> DVec
     PairRotation::new(n_old, n_new, spin).apply(v)
 }
 
-/// One bond, one force call. `preload` is the direct contact's normal force when the cement
-/// set (N); `damping` the viscous coefficients `(γ_n, γ_s)` (kg/s). With `advance` the state
-/// moves on by `dt`; without (set-up or re-computed force calls) it is left as it was and the
-/// force is that of the current geometry with the stored increments.
+/// One bond, one force call. With `advance` the state moves on by `dt`; without (set-up or
+/// re-computed force calls) it is left as it was and the force is that of the current geometry
+/// with the stored increments.
 #[inline]
-#[allow(clippy::too_many_arguments)]
-pub fn bond_force(
-    state: &mut BondState,
-    k: &BondStiffness,
-    preload: f64,
-    damping: [f64; 2],
-    crack: Crack,
-    input: &BondInput,
-    dt: f64,
-    advance: bool,
-) -> BondOutput {
+pub fn bond_force(state: &mut BondState, c: &BondConstants, input: &BondInput, dt: f64, advance: bool) -> BondOutput {
     if advance {
-        bond_force_with::<true>(state, k, preload, damping, crack, input, dt, PairRotation::new)
+        bond_force_with::<true>(state, c, input, dt, PairRotation::new)
     } else {
-        bond_force_with::<false>(state, k, preload, damping, crack, input, dt, PairRotation::new)
+        bond_force_with::<false>(state, c, input, dt, PairRotation::new)
     }
 }
 
@@ -241,17 +246,14 @@ pub fn spin_angle(input: &BondInput, dt: f64) -> f64 {
 /// Mindlin's sliding); it carries no moments. While open its lever arm is reported as 0 (not
 /// touching: it is no contact).
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 pub fn bond_force_with<const ADVANCE: bool>(
     state: &mut BondState,
-    k: &BondStiffness,
-    preload: f64,
-    damping: [f64; 2],
-    crack: Crack,
+    c: &BondConstants,
     input: &BondInput,
     dt: f64,
     rotation: impl Fn(DVec3, DVec3, f64) -> PairRotation,
 ) -> BondOutput {
+    let (k, preload, damping, crack) = (&c.stiffness, c.preload, c.damping, c.crack);
     let r = input.d.length();
     let n = input.d / r;
     let spin = 0.5 * (input.omega_i + input.omega_j).dot(input.d) / r * dt;
@@ -265,7 +267,7 @@ pub fn bond_force_with<const ADVANCE: bool>(
     let v_c = input.v_rel - (c_i * input.omega_i + c_j * input.omega_j).cross(n);
     let v_n = v_c.dot(n);
     let v_t = v_c - v_n * n;
-    let normal_increment = state.normal_force + k.normal * (state.distance - r);
+    let normal_increment = normal_increment(k.normal, c.formed_distance, r);
     // the cracked law: compression only, Coulomb-capped shear, no moments (selects, no branches)
     let elastic_normal = preload + normal_increment;
     let open = crack.cracked && elastic_normal <= 0.0;
@@ -291,13 +293,11 @@ pub fn bond_force_with<const ADVANCE: bool>(
     if ADVANCE {
         let stored = if sliding { shear_sliding } else { shear };
         *state = BondState {
-            normal_force: normal_increment,
             shear_force: stored,
             twisting_moment: twist,
             bending_moment: bending,
             preload_shear,
             normal: n,
-            distance: r,
         };
     }
     let f_t = if sliding { preload_shear + shear_sliding } else { preload_shear + shear - damping[1] * v_t };
@@ -313,24 +313,26 @@ pub fn bond_force_with<const ADVANCE: bool>(
     }
 }
 
-/// Elastic energy of a bond (J): its springs `F²/2k` per mode, plus the work of the constant
-/// preload `P (r_0 − r)` from the distance `r_0` at cementation (the Hertz energy stored at
-/// cementation is the caller's constant).
+/// Elastic energy of a bond at centre distance `r` (J): its springs `F²/2k` per mode, plus the
+/// work of the constant preload `P (r_0 − r)` (the Hertz energy stored at cementation is the
+/// caller's constant).
 ///
 /// A cracked bond stores `max(0, P + ΔF_n)²/2k_n − P²/2k_n` in its normal spring (equal to the
 /// intact `ΔF_n²/2k_n + P(r_0 − r)` while in compression, so cracking changes no energy) and
 /// `F_s²/2k_s` in its shear spring.
-pub fn bond_energy(state: &BondState, k: &BondStiffness, preload: f64, formed_distance: f64, cracked: bool) -> f64 {
+pub fn bond_energy(state: &BondState, c: &BondConstants, r: f64) -> f64 {
+    let (k, preload) = (&c.stiffness, c.preload);
     let spring = |f: f64, k: f64| if k > 0.0 { 0.5 * f * f / k } else { 0.0 };
-    if cracked {
-        return spring((preload + state.normal_force).max(0.0), k.normal) - spring(preload, k.normal)
+    let normal = normal_increment(k.normal, c.formed_distance, r);
+    if c.crack.cracked {
+        return spring((preload + normal).max(0.0), k.normal) - spring(preload, k.normal)
             + spring(state.shear_force.length(), k.shear);
     }
-    spring(state.normal_force, k.normal)
+    spring(normal, k.normal)
         + spring(state.shear_force.length(), k.shear)
         + spring(state.twisting_moment.abs(), k.twisting)
         + spring(state.bending_moment.length(), k.bending)
-        + preload * (formed_distance - state.distance)
+        + preload * (c.formed_distance - r)
 }
 
 #[cfg(test)]
@@ -342,7 +344,11 @@ mod tests {
     }
 
     fn at_rest(d: DVec3) -> BondState {
-        BondState { normal: d.normalize(), distance: d.length(), ..Default::default() }
+        BondState { normal: d.normalize(), ..Default::default() }
+    }
+
+    fn constants(d: DVec3, preload: f64) -> BondConstants {
+        BondConstants { stiffness: stiff(), preload, formed_distance: d.length(), ..Default::default() }
     }
 
     fn input(d: DVec3) -> BondInput {
@@ -354,19 +360,10 @@ mod tests {
     fn normal_force_is_the_stiffness_times_the_approach() {
         let d0 = DVec3::new(1.99e-4, 0.0, 0.0);
         let mut s = at_rest(d0);
-        let o = bond_force(
-            &mut s,
-            &stiff(),
-            0.3,
-            [0.0; 2],
-            Crack::INTACT,
-            &input(d0 + DVec3::new(1e-9, 0.0, 0.0)),
-            1e-8,
-            true,
-        );
+        let o = bond_force(&mut s, &constants(d0, 0.3), &input(d0 + DVec3::new(1e-9, 0.0, 0.0)), 1e-8, true);
         assert!((o.normal_force - (0.3 - 2e6 * 1e-9)).abs() < 1e-12);
         assert!((o.force_on_i.x - o.normal_force).abs() < 1e-15);
-        assert_eq!(o.loads[0], s.normal_force);
+        assert!((o.loads[0] + 2e6 * 1e-9).abs() < 1e-12);
     }
 
     /// A tangential relative velocity v for dt gives F_s = −k_s v dt on i; relative spin
@@ -379,7 +376,7 @@ mod tests {
         i.v_rel = DVec3::new(0.0, 1e-3, 0.0);
         i.omega_i = DVec3::new(10.0, 0.0, 20.0);
         let dt = 1e-8;
-        let o = bond_force(&mut s, &stiff(), 0.0, [0.0; 2], Crack::INTACT, &i, dt, true);
+        let o = bond_force(&mut s, &constants(d, 0.0), &i, dt, true);
         // the contact point also moves by −c_i ω_i × n: (20 ẑ × x̂) c_i = 20 c_i ŷ
         let v_t = 1e-3 - 20.0 * 1e-4;
         assert!((s.shear_force.y + 1e6 * v_t * dt).abs() < 1e-18, "{}", s.shear_force);
