@@ -81,7 +81,7 @@ fn cement_bench_pack(
     };
     let report = engine::cementation::cement(sim, &spec).map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(
-        json!({"bonds": report.bonds_formed, "fidelity": fidelity.name(), "formation_seconds": report.formation_seconds, "time_step": sim.dt}),
+        json!({"bonds": report.bonds_formed, "contacts": report.contacts, "fidelity": fidelity.name(), "formation_seconds": report.formation_seconds, "time_step": sim.dt}),
     )
 }
 
@@ -155,6 +155,7 @@ pub fn run(
         // the scene rule bonds the gaps its cement spans, not only the touching contacts
         out["bonds_across_gaps"] = json!(sim.bonds.geometry.iter().filter(|g| g.gap > 0.0).count());
         out["bond_gaps"] = json!(bond_gaps);
+        out["contacts_at_cementation"] = c["contacts"].clone();
         out["fidelity"] = c["fidelity"].clone();
         out["bond_formation_seconds"] = c["formation_seconds"].clone();
     }

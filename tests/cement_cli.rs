@@ -137,6 +137,7 @@ fn bad_cement_stages_exit_2_naming_the_key() {
         ("tensile_strength = \"60 MPa\", ", "", "stage[3].strength.tensile_strength"),
         ("criterion = \"strength_triple\"", "criterion = \"von_mises\"", "stage[3].strength.criterion"),
         ("fidelity = \"table\"", "fidelity = \"table\"\nafter_failure = \"gone\"", "stage[3].after_failure"),
+        ("fidelity = \"table\"", "fidelity = \"table\"\ngaps = \"some\"", "stage[3].gaps"),
         ("fidelity = \"table\"", "fidelity = \"table\"\ncrack_friction = 0.5", "stage[3].crack_friction"),
         (
             "fidelity = \"table\"",

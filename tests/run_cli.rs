@@ -236,14 +236,26 @@ fn bench_with_bonds_reports_its_bonds() {
     assert!(bonded["bond_formation_seconds"].as_f64().unwrap() > 0.0);
     assert_eq!(bonded["initial_pressure"], plain["initial_pressure"]);
     assert!(bonded["final_pressure"].as_f64().unwrap().is_finite());
-    let bad = cemdem()
-        .args(["bench", "--pack"])
-        .arg(&pack)
-        .args(["--steps", "1", "--bonds", "--fidelity", "best"])
-        .output()
-        .unwrap();
-    assert_eq!(bad.status.code(), Some(2), "{}", String::from_utf8_lossy(&bad.stderr));
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("--fidelity"));
+    assert_eq!(bonded["bond_gaps"], "bridged");
+    // the contacts only: the bonds across gaps are gone, the contacts all bonded
+    let contacts_only = run(&["--bonds", "--bond-gaps", "none"]);
+    assert_eq!(contacts_only["bond_gaps"], "none");
+    assert_eq!(contacts_only["bonds_across_gaps"], 0);
+    let contacts = bonded["contacts_at_cementation"].as_u64().unwrap();
+    assert_eq!(contacts_only["contacts_at_cementation"].as_u64().unwrap(), contacts);
+    assert_eq!(contacts_only["bonds"].as_u64().unwrap(), contacts, "{contacts_only}");
+    // the scene rule: every contact and the gaps (those below 1e-6 R_eq count as point contacts)
+    assert!(bonds >= contacts + gaps, "{bonds} bonds, {contacts} contacts, {gaps} across gaps");
+    for (flag, value) in [("--fidelity", "best"), ("--bond-gaps", "some")] {
+        let bad = cemdem()
+            .args(["bench", "--pack"])
+            .arg(&pack)
+            .args(["--steps", "1", "--bonds", flag, value])
+            .output()
+            .unwrap();
+        assert_eq!(bad.status.code(), Some(2), "{}", String::from_utf8_lossy(&bad.stderr));
+        assert!(String::from_utf8_lossy(&bad.stderr).contains(flag));
+    }
 }
 
 #[test]
