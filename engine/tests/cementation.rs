@@ -8,29 +8,17 @@ use contact_laws::yield_check::YieldCriterion;
 use contact_laws::Elastic;
 use engine::cementation::{cement, CementSpec, Distribution, GapBonds};
 use engine::contact::HertzMindlin;
-use engine::{Pack, PeriodicCell, Simulation};
+use engine::Simulation;
+
+mod common;
 use glam::DVec3;
 
 const R: f64 = 1e-4;
 
 /// 3×3×3 grains, overlapping by 1e-3 R along x, 1e-3 R apart along y and z.
 fn lattice() -> Simulation {
-    let n = 3;
     let spacing = DVec3::new(2.0 * R - 1e-3 * R, 2.0 * R + 1e-3 * R, 2.0 * R + 1e-3 * R);
-    let mut positions = Vec::new();
-    for i in 0..n {
-        for j in 0..n {
-            for k in 0..n {
-                positions.push(DVec3::new(i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5) * spacing);
-            }
-        }
-    }
-    let pack = Pack {
-        cell: PeriodicCell::new(DVec3::ZERO, n as f64 * spacing),
-        ids: (1..=positions.len() as u64).collect(),
-        radii: vec![R; positions.len()],
-        positions,
-    };
+    let pack = common::lattice_pack(3, spacing, R);
     Simulation::new(&pack, 2500.0, HertzMindlin::new(66.9e9, 0.2766, 0.5, 0.5), 1e-9, 0.2 * R)
 }
 

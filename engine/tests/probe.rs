@@ -8,7 +8,9 @@
 
 use engine::contact::HertzMindlin;
 use engine::probe::{probe, ProbeSettings, RelaxSettings, StrainMode};
-use engine::{Pack, PeriodicCell, Simulation};
+use engine::Simulation;
+
+mod common;
 use glam::DVec3;
 
 const R: f64 = 1e-4;
@@ -16,21 +18,7 @@ const RHO: f64 = 2480.0;
 
 fn lattice(n: usize, overlap: f64) -> (Simulation, HertzMindlin) {
     let law = HertzMindlin::new(66.9e9, 0.2766, 0.5, 0.5);
-    let d = 2.0 * R - overlap;
-    let mut positions = Vec::new();
-    for i in 0..n {
-        for j in 0..n {
-            for k in 0..n {
-                positions.push(DVec3::new(i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5) * d);
-            }
-        }
-    }
-    let pack = Pack {
-        cell: PeriodicCell::new(DVec3::ZERO, DVec3::splat(n as f64 * d)),
-        ids: (1..=positions.len() as u64).collect(),
-        radii: vec![R; positions.len()],
-        positions,
-    };
+    let pack = common::lattice_pack(n, DVec3::splat(2.0 * R - overlap), R);
     let mut sim = Simulation::new(&pack, RHO, law, 2e-9, 0.2 * R);
     sim.options.local_damping = 0.7;
     (sim, law)
