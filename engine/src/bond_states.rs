@@ -3,11 +3,11 @@
 //! by contiguous copies ([`StateColumns`] over `Vec`s, slices or fixed arrays).
 
 use crate::contact::bond::BondState;
-use glam::DVec3;
+use glam::{DQuat, DVec2};
 use serde::{Deserialize, Serialize};
 
-/// The number of columns of a [`BondState`] (13 `f64`).
-pub const COLUMNS: usize = 13;
+/// The number of columns of a [`BondState`] (9 `f64`).
+pub const COLUMNS: usize = 9;
 
 /// One column of [`StateColumns`]: a `Vec`, a slice or an array of `f64`.
 pub trait Column {
@@ -26,14 +26,14 @@ impl<T: AsRef<[f64]> + AsMut<[f64]>> Column for T {
     }
 }
 
-/// The components of [`BondState`], one column each (vectors as three columns x, y, z).
+/// The components of [`BondState`], one column each (the frame as x, y, z, w; tangent
+/// vectors as their two frame components).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct StateColumns<T> {
-    pub shear_force: [T; 3],
+    pub frame: [T; 4],
+    pub shear_force: [T; 2],
     pub twisting_moment: T,
-    pub bending_moment: [T; 3],
-    pub preload_shear: [T; 3],
-    pub normal: [T; 3],
+    pub bending_moment: [T; 2],
 }
 
 /// The states of all bonds, indexed by bond.
@@ -45,49 +45,42 @@ pub type BondStatesMut<'a> = StateColumns<&'a mut [f64]>;
 impl<T> StateColumns<T> {
     /// Apply `f` to every column (the same order each time).
     pub fn map<U>(self, mut f: impl FnMut(T) -> U) -> StateColumns<U> {
-        let [sx, sy, sz] = self.shear_force;
-        let [bx, by, bz] = self.bending_moment;
-        let [px, py, pz] = self.preload_shear;
-        let [nx, ny, nz] = self.normal;
+        let [qx, qy, qz, qw] = self.frame;
+        let [sx, sy] = self.shear_force;
+        let [bx, by] = self.bending_moment;
         StateColumns {
-            shear_force: [f(sx), f(sy), f(sz)],
+            frame: [f(qx), f(qy), f(qz), f(qw)],
+            shear_force: [f(sx), f(sy)],
             twisting_moment: f(self.twisting_moment),
-            bending_moment: [f(bx), f(by), f(bz)],
-            preload_shear: [f(px), f(py), f(pz)],
-            normal: [f(nx), f(ny), f(nz)],
+            bending_moment: [f(bx), f(by)],
         }
     }
 
     /// Every column borrowed.
     pub fn by_mut(&mut self) -> StateColumns<&mut T> {
-        let [sx, sy, sz] = &mut self.shear_force;
-        let [bx, by, bz] = &mut self.bending_moment;
-        let [px, py, pz] = &mut self.preload_shear;
-        let [nx, ny, nz] = &mut self.normal;
+        let [qx, qy, qz, qw] = &mut self.frame;
+        let [sx, sy] = &mut self.shear_force;
+        let [bx, by] = &mut self.bending_moment;
         StateColumns {
-            shear_force: [sx, sy, sz],
+            frame: [qx, qy, qz, qw],
+            shear_force: [sx, sy],
             twisting_moment: &mut self.twisting_moment,
-            bending_moment: [bx, by, bz],
-            preload_shear: [px, py, pz],
-            normal: [nx, ny, nz],
+            bending_moment: [bx, by],
         }
     }
-}
 
-impl<T> StateColumns<T> {
     /// The columns in [`map`](Self::map)'s order.
+    #[inline(always)]
     pub fn columns(&self) -> [&T; COLUMNS] {
-        let (s, b, p, n) = (&self.shear_force, &self.bending_moment, &self.preload_shear, &self.normal);
-        [&s[0], &s[1], &s[2], &self.twisting_moment, &b[0], &b[1], &b[2], &p[0], &p[1], &p[2], &n[0], &n[1], &n[2]]
+        let ([qx, qy, qz, qw], [sx, sy], [bx, by]) = (&self.frame, &self.shear_force, &self.bending_moment);
+        [qx, qy, qz, qw, sx, sy, &self.twisting_moment, bx, by]
     }
 
     /// The columns in [`map`](Self::map)'s order, mutably.
+    #[inline(always)]
     pub fn columns_mut(&mut self) -> [&mut T; COLUMNS] {
-        let [sx, sy, sz] = &mut self.shear_force;
-        let [bx, by, bz] = &mut self.bending_moment;
-        let [px, py, pz] = &mut self.preload_shear;
-        let [nx, ny, nz] = &mut self.normal;
-        [sx, sy, sz, &mut self.twisting_moment, bx, by, bz, px, py, pz, nx, ny, nz]
+        let ([qx, qy, qz, qw], [sx, sy], [bx, by]) = (&mut self.frame, &mut self.shear_force, &mut self.bending_moment);
+        [qx, qy, qz, qw, sx, sy, &mut self.twisting_moment, bx, by]
     }
 }
 
@@ -108,11 +101,10 @@ impl<T> StateColumns<T> {
     /// Columns made by `f`, in [`map`](Self::map)'s order.
     fn default_from(mut f: impl FnMut() -> T) -> Self {
         StateColumns {
-            shear_force: [f(), f(), f()],
+            frame: [f(), f(), f(), f()],
+            shear_force: [f(), f()],
             twisting_moment: f(),
-            bending_moment: [f(), f(), f()],
-            preload_shear: [f(), f(), f()],
-            normal: [f(), f(), f()],
+            bending_moment: [f(), f()],
         }
     }
 }
@@ -121,29 +113,25 @@ impl<T: Column> StateColumns<T> {
     /// The state of entry `i`.
     #[inline(always)]
     pub fn get(&self, i: usize) -> BondState {
-        let v = |c: &[T; 3]| DVec3::new(c[0].at(i), c[1].at(i), c[2].at(i));
+        let q = &self.frame;
         BondState {
-            shear_force: v(&self.shear_force),
+            frame: DQuat::from_xyzw(q[0].at(i), q[1].at(i), q[2].at(i), q[3].at(i)),
+            shear_force: DVec2::new(self.shear_force[0].at(i), self.shear_force[1].at(i)),
             twisting_moment: self.twisting_moment.at(i),
-            bending_moment: v(&self.bending_moment),
-            preload_shear: v(&self.preload_shear),
-            normal: v(&self.normal),
+            bending_moment: DVec2::new(self.bending_moment[0].at(i), self.bending_moment[1].at(i)),
         }
     }
 
     /// Store `s` as entry `i`.
     #[inline(always)]
     pub fn set(&mut self, i: usize, s: &BondState) {
-        fn put3<T: Column>(c: &mut [T; 3], i: usize, v: DVec3) {
-            c[0].put(i, v.x);
-            c[1].put(i, v.y);
-            c[2].put(i, v.z);
-        }
-        put3(&mut self.shear_force, i, s.shear_force);
+        let q = &mut self.frame;
+        (q[0].put(i, s.frame.x), q[1].put(i, s.frame.y), q[2].put(i, s.frame.z), q[3].put(i, s.frame.w));
+        self.shear_force[0].put(i, s.shear_force.x);
+        self.shear_force[1].put(i, s.shear_force.y);
         self.twisting_moment.put(i, s.twisting_moment);
-        put3(&mut self.bending_moment, i, s.bending_moment);
-        put3(&mut self.preload_shear, i, s.preload_shear);
-        put3(&mut self.normal, i, s.normal);
+        self.bending_moment[0].put(i, s.bending_moment.x);
+        self.bending_moment[1].put(i, s.bending_moment.y);
     }
 }
 
@@ -199,11 +187,10 @@ mod tests {
 
     fn state(x: f64) -> BondState {
         BondState {
-            shear_force: DVec3::new(x + 1.0, x + 2.0, x + 3.0),
-            twisting_moment: x + 4.0,
-            bending_moment: DVec3::new(x + 5.0, x + 6.0, x + 7.0),
-            preload_shear: DVec3::new(x + 8.0, x + 9.0, x + 10.0),
-            normal: DVec3::new(x + 11.0, x + 12.0, x + 13.0),
+            frame: DQuat::from_xyzw(x, x + 1.0, x + 2.0, x + 3.0),
+            shear_force: DVec2::new(x + 4.0, x + 5.0),
+            twisting_moment: x + 6.0,
+            bending_moment: DVec2::new(x + 7.0, x + 8.0),
         }
     }
 
@@ -228,6 +215,6 @@ mod tests {
         b.set(3, &state(-1.0));
         assert_eq!(r.get(8), state(-1.0));
         let columns = r.columns();
-        assert_eq!((columns[0][8], columns[3][8], columns[COLUMNS - 1][8]), (0.0, 3.0, 12.0));
+        assert_eq!((columns[0][8], columns[6][8], columns[COLUMNS - 1][8]), (-1.0, 5.0, 7.0));
     }
 }

@@ -4,7 +4,7 @@
 //! Identity: a bond is keyed by the unordered id pair ([`PairKey`]) and its vectors are
 //! stored as seen from its current owner in the neighbour list (`owner_is_lo` says which grain
 //! that is); when a rebuild hands the pair to the other grain, the vectors are negated
-//! (exactly), so the hot loop reads them as they are. Every neighbour rebuild re-attaches the bonds to their new pair slots (bonded
+//! (the bond frame turned by π about a tangent axis: `BondState::flipped`), so the hot loop reads them as they are. Every neighbour rebuild re-attaches the bonds to their new pair slots (bonded
 //! pairs are always listed, whatever their distance: the list's *forced* pairs) and re-orders
 //! the arrays by slot, so the bonds of a block of the pair loop are a contiguous range and the
 //! blocks of a phase update disjoint bond states. A bond that breaks is detached from its slot
@@ -15,11 +15,13 @@
 //! and friction only, [`crate::contact::bond`]) until one of its grains is crushed.
 
 use crate::bond_states::BondStates;
-use crate::contact::bond::{normal_increment, BondConstants, BondState, BondStiffness, Crack};
+use crate::contact::bond::{
+    flip_tangent, frame_axes, normal_increment, BondConstants, BondState, BondStiffness, Crack,
+};
 use crate::neighbor::{owns, NeighborList};
 use crate::pair_state::PairKey;
 use contact_laws::yield_check::{FailureMode, YieldCriterion, YieldLocation};
-use glam::DVec3;
+use glam::{DVec2, DVec3};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 
@@ -255,6 +257,9 @@ pub struct Bonds {
     pub preload: Vec<f64>,
     /// centre distance when the cement set, m (the normal force is `k_n (r_0 − r)`)
     pub formed_distance: Vec<f64>,
+    /// the direct contact's tangential force on the owner when the cement set, N, along the
+    /// bond frame's tangent axes (constant: it turns with the pair; zero once cracked)
+    pub preload_shear: Vec<DVec2>,
     /// the dynamic state, as seen from the owner (`owner_is_lo`), one array per component
     pub state: BondStates,
     pub points: Vec<YieldPoints>,
@@ -292,6 +297,7 @@ impl Bonds {
         BondConstants {
             stiffness: self.stiffness[b],
             preload: self.preload[b],
+            preload_shear: self.preload_shear[b],
             formed_distance: self.formed_distance[b],
             damping: self.damping[b],
             crack,
@@ -353,11 +359,11 @@ impl Bonds {
             self.damping.push(b.damping);
             self.preload.push(b.preload);
             self.formed_distance.push(d.length());
-            self.state.push(&BondState {
-                preload_shear: seen_from_lo(b.preload_shear),
-                normal: d.normalize(),
-                ..Default::default()
-            });
+            let state = BondState::at_rest(d.normalize());
+            let [t1, t2, _] = frame_axes(state.frame);
+            let preload_shear = seen_from_lo(b.preload_shear);
+            self.preload_shear.push(DVec2::new(preload_shear.dot(t1), preload_shear.dot(t2)));
+            self.state.push(&state);
             self.points.push(b.points);
             self.screen.push(screen);
             self.geometry.push(b.geometry);
@@ -414,6 +420,7 @@ impl Bonds {
             if owner_is_lo != self.owner_is_lo[b] {
                 let flipped = self.state.get(b).flipped();
                 self.state.set(b, &flipped);
+                self.preload_shear[b] = flip_tangent(self.preload_shear[b]);
                 self.owner_is_lo[b] = owner_is_lo;
             }
         }
@@ -427,6 +434,7 @@ impl Bonds {
         self.damping = take(&self.damping, &order);
         self.preload = take(&self.preload, &order);
         self.formed_distance = take(&self.formed_distance, &order);
+        self.preload_shear = take(&self.preload_shear, &order);
         self.state = self.state.take(&order);
         self.points = take(&self.points, &order);
         self.screen = take(&self.screen, &order);
@@ -470,10 +478,10 @@ impl Bonds {
             self.cracked.resize(self.key.len(), false);
             self.cracked[b] = true;
             let mut s = self.state.get(b);
-            s.shear_force += s.preload_shear;
-            s.preload_shear = DVec3::ZERO;
+            s.shear_force += self.preload_shear[b];
+            self.preload_shear[b] = DVec2::ZERO;
             s.twisting_moment = 0.0;
-            s.bending_moment = DVec3::ZERO;
+            s.bending_moment = DVec2::ZERO;
             self.state.set(b, &s);
         } else {
             self.alive[b] = false;

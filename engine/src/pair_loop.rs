@@ -66,6 +66,7 @@ pub struct BondView<'a> {
     pub stiffness: &'a [BondStiffness],
     pub damping: &'a [[f64; 2]],
     pub preload: &'a [f64],
+    pub preload_shear: &'a [glam::DVec2],
     pub formed_distance: &'a [f64],
     pub points: &'a [YieldPoints],
     pub screen: &'a [[f32; 4]],
@@ -420,6 +421,7 @@ struct BondBatch {
     k: [[f64; BOND_LANES]; 4],
     damping: [[f64; BOND_LANES]; 2],
     preload: [f64; BOND_LANES],
+    preload_shear: [[f64; BOND_LANES]; 2],
     formed_distance: [f64; BOND_LANES],
     cracked: [bool; BOND_LANES],
     crack_friction: [f64; BOND_LANES],
@@ -441,7 +443,7 @@ thread_local! {
 /// A bond state that makes the law finite (a unit separation along x), for the lanes past a
 /// block's last bond.
 fn idle_state() -> BondState {
-    BondState { normal: DVec3::X, ..Default::default() }
+    BondState::at_rest(DVec3::X)
 }
 
 impl BondBatch {
@@ -472,6 +474,7 @@ impl BondBatch {
             k: [[0.0; BOND_LANES]; 4],
             damping: [[0.0; BOND_LANES]; 2],
             preload: [0.0; BOND_LANES],
+            preload_shear: [[0.0; BOND_LANES]; 2],
             formed_distance: [1.0; BOND_LANES],
             cracked: [false; BOND_LANES],
             crack_friction: [0.0; BOND_LANES],
@@ -514,6 +517,7 @@ impl BondBatch {
             (self.k[0][n], self.k[1][n], self.k[2][n], self.k[3][n]) = (s.normal, s.shear, s.twisting, s.bending);
             (self.damping[0][n], self.damping[1][n]) = (v.damping[b][0], v.damping[b][1]);
             self.preload[n] = v.preload[b];
+            (self.preload_shear[0][n], self.preload_shear[1][n]) = (v.preload_shear[b].x, v.preload_shear[b].y);
             self.formed_distance[n] = v.formed_distance[b];
             let cracked = v.cracked.get(b).copied().unwrap_or(false);
             self.cracked[n] = cracked;
@@ -577,6 +581,7 @@ impl BondBatch {
                 bending: self.k[3][b],
             },
             preload: self.preload[b],
+            preload_shear: glam::DVec2::new(self.preload_shear[0][b], self.preload_shear[1][b]),
             formed_distance: self.formed_distance[b],
             damping: [self.damping[0][b], self.damping[1][b]],
             crack: Crack { cracked: self.cracked[b], friction: self.crack_friction[b] },
@@ -780,6 +785,7 @@ fn prefetch_run(l: &PairLoop, states: &BondStatesMut<'_>, bond_base: usize, at: 
         lines(v.damping, b, BOND_LANES);
         lines(v.preload, b, BOND_LANES);
         lines(v.formed_distance, b, BOND_LANES);
+        lines(v.preload_shear, b, BOND_LANES);
         lines(v.slot, b, BOND_LANES);
     }
 }

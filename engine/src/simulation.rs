@@ -632,6 +632,7 @@ impl Simulation {
                 stiffness: &bonds.stiffness,
                 damping: &bonds.damping,
                 preload: &bonds.preload,
+                preload_shear: &bonds.preload_shear,
                 formed_distance: &bonds.formed_distance,
                 points: &bonds.points,
                 screen: &bonds.screen,

@@ -500,6 +500,6 @@ fn cracked_confined_cement_carries_compression_and_friction_only() {
     let (_, torque) = drive(&mut sim, DVec3::ZERO, DVec3::new(100.0, 0.0, 0.0), DVec3::ZERO);
     assert!(torque.dot(n).abs() < 1e-12 * f_n * R, "twisting moment {}", torque.dot(n));
     let s = &sim.bonds.state.get(0);
-    assert_eq!((s.twisting_moment, s.bending_moment), (0.0, DVec3::ZERO));
+    assert_eq!((s.twisting_moment, s.bending_moment), (0.0, glam::DVec2::ZERO));
     assert_eq!(sim.bond_events().len(), 1, "cracked cement does not yield again");
 }

@@ -26,16 +26,19 @@
 //! The stiffnesses are the `contact_stiffness` values of `cemdem contact` (two grains in
 //! series: force per relative displacement, moment per relative rotation).
 //!
-//! **Objectivity.** The accumulated tangential vectors are kept in the tangent plane by
-//! rotating them with the pair: the minimal rotation taking the previous normal to the current
-//! one, then the rotation about the current normal by the pair's mean spin `½(ω_i + ω_j)·n dt`
-//! (as YADE does; never re-projected and rescaled). A rigid rotation of a loaded pair leaves
-//! every magnitude unchanged to rounding.
+//! **Objectivity.** The accumulated tangential vectors (shear force, bending moment, the
+//! preload's shear) are kept as two components in a tangent frame that turns with the pair: a
+//! unit quaternion (`BondState::frame`, its z axis the normal) carried each step by the minimal
+//! rotation taking the previous normal to the current one, then by the rotation about the
+//! current normal by the pair's mean spin `½(ω_i + ω_j)·n dt` — the rotation YADE applies to
+//! its vectors, applied once to the frame instead (never re-projected and rescaled). A rigid
+//! rotation of a loaded pair turns the frame and leaves every component, hence every
+//! magnitude, unchanged to rounding.
 //!
 //! **Damping.** Viscous, normal and shear, from the material's restitution like the Hertz
 //! contacts' (`γ = −2β √(k m*)`, not accumulated, not part of the loads the yield check sees).
 
-use glam::DVec3;
+use glam::{DQuat, DVec2, DVec3};
 use serde::{Deserialize, Serialize};
 
 /// The stiffnesses of a bond: normal and shear (N/m of relative displacement), twisting and
@@ -58,30 +61,116 @@ impl BondStiffness {
 /// needs no state: [`normal_increment`].)
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct BondState {
-    /// accumulated shear force increment on `i`, N
-    pub shear_force: DVec3,
+    /// the bond's tangent frame at the last step: the rotation from its own axes (x, y
+    /// tangent, z the unit normal `(x_i − x_j)/r`) to the world's ([`frame_axes`])
+    pub frame: DQuat,
+    /// accumulated shear force increment on `i`, N, along the frame's x and y axes
+    pub shear_force: DVec2,
     /// accumulated twisting moment on `i` about the normal: the moment is
     /// `twisting_moment · normal`, N·m (a scalar: it stays along the normal as the pair turns)
     pub twisting_moment: f64,
-    /// accumulated bending moment on `i` (in the tangent plane), N·m
-    pub bending_moment: DVec3,
-    /// the direct contact's tangential force on `i` when the cement set (rotated with the pair), N
-    pub preload_shear: DVec3,
-    /// unit normal `(x_i − x_j)/r` at the last step
-    pub normal: DVec3,
+    /// accumulated bending moment on `i`, N·m, along the frame's x and y axes
+    pub bending_moment: DVec2,
 }
 
 impl BondState {
-    /// The state as seen from the other grain: every vector negated (exactly).
+    /// At rest with the normal `n` (unit).
+    pub fn at_rest(n: DVec3) -> Self {
+        BondState { frame: frame_for_normal(n), ..Default::default() }
+    }
+
+    /// The state as seen from the other grain: the frame turned by π about its x axis (an
+    /// exact permutation of the quaternion's components; its normal and y axis negated, to
+    /// rounding), so that every vector is negated ([`flip_tangent`]).
     pub fn flipped(&self) -> Self {
+        let q = self.frame;
         BondState {
-            shear_force: -self.shear_force,
+            // q ⊗ (1, 0, 0; 0): a permutation with signs, exact
+            frame: DQuat::from_xyzw(q.w, q.z, -q.y, -q.x),
+            shear_force: flip_tangent(self.shear_force),
             // the moment vector is negated with the normal it lies along: the scalar is kept
             twisting_moment: self.twisting_moment,
-            bending_moment: -self.bending_moment,
-            preload_shear: -self.preload_shear,
-            normal: -self.normal,
+            bending_moment: flip_tangent(self.bending_moment),
         }
+    }
+
+    /// The unit normal `(x_i − x_j)/r` at the last step.
+    pub fn normal(&self) -> DVec3 {
+        frame_axes(self.frame)[2]
+    }
+
+    /// A tangent vector given along the frame's x and y axes, in world coordinates.
+    pub fn to_world(&self, v: DVec2) -> DVec3 {
+        let [t1, t2, _] = frame_axes(self.frame);
+        t1 * v.x + t2 * v.y
+    }
+}
+
+/// The components of a tangent vector in the flipped frame ([`BondState::flipped`]) of its
+/// negation: `(−x, y)`.
+#[inline(always)]
+pub fn flip_tangent(v: DVec2) -> DVec2 {
+    DVec2::new(-v.x, v.y)
+}
+
+/// `a ⊗ b` (first `b`, then `a`).
+#[inline(always)]
+fn quat_mul(a: DQuat, b: DQuat) -> DQuat {
+    DQuat::from_xyzw(
+        a.w * b.x + a.x * b.w + a.y * b.z - a.z * b.y,
+        a.w * b.y - a.x * b.z + a.y * b.w + a.z * b.x,
+        a.w * b.z + a.x * b.y - a.y * b.x + a.z * b.w,
+        a.w * b.w - a.x * b.x - a.y * b.y - a.z * b.z,
+    )
+}
+
+/// The frame's axes in world coordinates: the columns of the rotation matrix of the unit
+/// quaternion `q` — two tangent axes, then the normal.
+#[inline(always)]
+pub fn frame_axes(q: DQuat) -> [DVec3; 3] {
+    let (x, y, z, w) = (q.x, q.y, q.z, q.w);
+    [
+        DVec3::new(1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y)),
+        DVec3::new(2.0 * (x * y - w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z + w * x)),
+        DVec3::new(2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y)),
+    ]
+}
+
+/// The normal of the frame `q` (its z axis; [`frame_axes`]`[2]`).
+#[inline(always)]
+fn frame_normal(q: DQuat) -> DVec3 {
+    let (x, y, z, w) = (q.x, q.y, q.z, q.w);
+    DVec3::new(2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y))
+}
+
+/// The minimal rotation taking the unit vector `a` to `b` as the quaternion
+/// `(a × b, 1 + a·b)`, of norm `√(2(1 + a·b))` (ill-conditioned only for `b ≈ −a`).
+#[inline(always)]
+fn minimal_rotation_unnormalised(a: DVec3, b: DVec3) -> DQuat {
+    let axis = a.cross(b);
+    DQuat::from_xyzw(axis.x, axis.y, axis.z, 1.0 + a.dot(b))
+}
+
+/// `q / |q|`.
+#[inline(always)]
+fn normalised(q: DQuat) -> DQuat {
+    let inv = 1.0 / q.length_squared().sqrt();
+    DQuat::from_xyzw(q.x * inv, q.y * inv, q.z * inv, q.w * inv)
+}
+
+/// The unit quaternion of the minimal rotation taking the unit vector `a` to `b`.
+#[inline(always)]
+fn minimal_rotation(a: DVec3, b: DVec3) -> DQuat {
+    normalised(minimal_rotation_unnormalised(a, b))
+}
+
+/// A tangent frame whose normal is the unit vector `n`: the minimal rotation from z (from −z,
+/// after a half turn about x, when `n` points down, so that it stays well conditioned).
+pub fn frame_for_normal(n: DVec3) -> DQuat {
+    if n.z > -0.5 {
+        minimal_rotation(DVec3::Z, n)
+    } else {
+        quat_mul(minimal_rotation(-DVec3::Z, n), DQuat::from_xyzw(1.0, 0.0, 0.0, 0.0))
     }
 }
 
@@ -99,12 +188,14 @@ impl Crack {
 }
 
 /// What a bond keeps from its formation: its stiffnesses, the direct contact's normal force
-/// when the cement set (the preload, N), the centre distance then (`r_0`, m), its viscous
-/// damping `(γ_n, γ_s)` (kg/s) and whether its cement cracked.
+/// when the cement set (the preload, N) and its tangential force on `i` then (N, along the
+/// bond frame's tangent axes, so constant: it turns with the pair), the centre distance then
+/// (`r_0`, m), its viscous damping `(γ_n, γ_s)` (kg/s) and whether its cement cracked.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct BondConstants {
     pub stiffness: BondStiffness,
     pub preload: f64,
+    pub preload_shear: DVec2,
     pub formed_distance: f64,
     pub damping: [f64; 2],
     pub crack: Crack,
@@ -145,22 +236,18 @@ pub struct BondOutput {
     pub loads: [f64; 4],
 }
 
-/// The rotation carrying a bond's tangent frame from the normal `n_old` to `n_new` (minimal
-/// rotation, exact for unit vectors: `v + k×v + k×(k×v)/(1 + n_old·n_new)`, `k = n_old × n_new`),
-/// then about `n_new` by `spin` radians. Built once per bond and step, applied to each of its
-/// vectors.
+/// The rotation carrying a bond's tangent frame from the normal `n_old` to `n_new` (the
+/// minimal rotation), then about `n_new` by `spin` radians: one quaternion, built once per
+/// bond and step and applied to its frame. It is kept unnormalised (the minimal rotation's
+/// `(n_old × n_new, 1 + n_old·n_new)`): [`carry`](Self::carry) normalises the rotated frame,
+/// one square root for both.
 #[derive(Clone, Copy, Debug)]
 pub struct PairRotation {
-    k: DVec3,
-    inv_one_plus_c: f64,
-    n: DVec3,
-    sin: f64,
-    one_minus_cos: f64,
-    cos: f64,
+    q: DQuat,
 }
 
-/// Below this angle (rad) the spin's sine and cosine are their Taylor polynomials (error
-/// below 1e-20 relative: θ⁷/5040 and θ⁶/720 at θ = 1e-3).
+/// Below this angle (rad) the sine and cosine of half the spin are their Taylor polynomials
+/// (error below 1e-22 relative: h⁷/5040 and h⁶/720 at h = 5e-4).
 pub const SMALL_SPIN: f64 = 1e-3;
 
 impl PairRotation {
@@ -169,15 +256,8 @@ impl PairRotation {
         if Self::is_small(spin) {
             return Self::small(n_old, n_new, spin);
         }
-        let (sin, cos) = spin.sin_cos();
-        PairRotation {
-            k: n_old.cross(n_new),
-            inv_one_plus_c: 1.0 / (1.0 + n_old.dot(n_new)),
-            n: n_new,
-            sin,
-            one_minus_cos: 1.0 - cos,
-            cos,
-        }
+        let (sin, cos) = (0.5 * spin).sin_cos();
+        Self::compose(n_old, n_new, sin, cos)
     }
 
     /// Whether `spin` is small enough for [`small`](Self::small).
@@ -186,27 +266,37 @@ impl PairRotation {
         spin.abs() < SMALL_SPIN
     }
 
-    /// The rotation for a small spin (`|spin| <` [`SMALL_SPIN`]): sine and cosine as Taylor
-    /// polynomials, no branch.
+    /// The rotation for a small spin (`|spin| <` [`SMALL_SPIN`]): the half angle's sine and
+    /// cosine as Taylor polynomials, no branch.
     #[inline(always)]
     pub fn small(n_old: DVec3, n_new: DVec3, spin: f64) -> Self {
-        let t2 = spin * spin;
-        let one_minus_cos = t2 * (0.5 - t2 * (1.0 / 24.0));
-        PairRotation {
-            k: n_old.cross(n_new),
-            inv_one_plus_c: 1.0 / (1.0 + n_old.dot(n_new)),
-            n: n_new,
-            sin: spin * (1.0 - t2 * (1.0 / 6.0) * (1.0 - t2 * (1.0 / 20.0))),
-            one_minus_cos,
-            cos: 1.0 - one_minus_cos,
-        }
+        let h = 0.5 * spin;
+        let h2 = h * h;
+        let sin = h * (1.0 - h2 * (1.0 / 6.0) * (1.0 - h2 * (1.0 / 20.0)));
+        let cos = 1.0 - h2 * (0.5 - h2 * (1.0 / 24.0));
+        Self::compose(n_old, n_new, sin, cos)
     }
 
+    /// The spin about `n_new` (`(n sin h, cos h)`, h half the angle) after the minimal rotation.
     #[inline(always)]
+    fn compose(n_old: DVec3, n_new: DVec3, sin_half: f64, cos_half: f64) -> Self {
+        let spin = DQuat::from_xyzw(n_new.x * sin_half, n_new.y * sin_half, n_new.z * sin_half, cos_half);
+        PairRotation { q: quat_mul(spin, minimal_rotation_unnormalised(n_old, n_new)) }
+    }
+
+    /// The vector `v` rotated.
     pub fn apply(&self, v: DVec3) -> DVec3 {
-        let kv = self.k.cross(v);
-        let v1 = v + kv + self.k.cross(kv) * self.inv_one_plus_c;
-        v1 * self.cos + self.n.cross(v1) * self.sin + self.n * (self.n.dot(v1) * self.one_minus_cos)
+        let q = normalised(self.q);
+        let u = DVec3::new(q.x, q.y, q.z);
+        let uv = u.cross(v);
+        v + 2.0 * (q.w * uv + u.cross(uv))
+    }
+
+    /// The unit frame `frame` rotated (and normalised: the rotation's own norm, and rounding,
+    /// which would otherwise accumulate).
+    #[inline(always)]
+    pub fn carry(&self, frame: DQuat) -> DQuat {
+        normalised(quat_mul(self.q, frame))
     }
 }
 
@@ -257,11 +347,13 @@ pub fn bond_force_with<const ADVANCE: bool>(
     let r = input.d.length();
     let n = input.d / r;
     let spin = 0.5 * (input.omega_i + input.omega_j).dot(input.d) / r * dt;
-    let rotation = rotation(state.normal, n, spin);
-    let mut shear = rotation.apply(state.shear_force);
+    let frame = rotation(frame_normal(state.frame), n, spin).carry(state.frame);
+    let [t1, t2, _] = frame_axes(frame);
+    let to_frame = |v: DVec3| DVec2::new(v.dot(t1), v.dot(t2));
+    let to_world = |v: DVec2| t1 * v.x + t2 * v.y;
+    let mut shear = state.shear_force;
     let mut twist = state.twisting_moment;
-    let mut bending = rotation.apply(state.bending_moment);
-    let preload_shear = rotation.apply(state.preload_shear);
+    let mut bending = state.bending_moment;
     let delta = input.r_i + input.r_j - r;
     let (c_i, c_j) = (input.r_i - 0.5 * delta, input.r_j - 0.5 * delta);
     let v_c = input.v_rel - (c_i * input.omega_i + c_j * input.omega_j).cross(n);
@@ -276,11 +368,11 @@ pub fn bond_force_with<const ADVANCE: bool>(
     let damping = if open { [0.0, 0.0] } else { damping };
     let f_n = elastic_normal - damping[0] * v_n;
     if ADVANCE {
-        shear -= k.shear * v_t * dt;
+        shear -= to_frame(k.shear * v_t * dt);
         let w = input.omega_i - input.omega_j;
         let w_n = w.dot(n);
         twist -= k.twisting * w_n * dt;
-        bending -= k.bending * (w - w_n * n) * dt;
+        bending -= to_frame(k.bending * (w - w_n * n) * dt);
         twist *= keep_moments;
         bending *= keep_moments;
     }
@@ -292,17 +384,15 @@ pub fn bond_force_with<const ADVANCE: bool>(
     let shear_sliding = shear * if length > 0.0 { cap / length } else { 0.0 };
     if ADVANCE {
         let stored = if sliding { shear_sliding } else { shear };
-        *state = BondState {
-            shear_force: stored,
-            twisting_moment: twist,
-            bending_moment: bending,
-            preload_shear,
-            normal: n,
-        };
+        *state = BondState { frame, shear_force: stored, twisting_moment: twist, bending_moment: bending };
     }
-    let f_t = if sliding { preload_shear + shear_sliding } else { preload_shear + shear - damping[1] * v_t };
+    let f_t = if sliding {
+        to_world(c.preload_shear + shear_sliding)
+    } else {
+        to_world(c.preload_shear + shear) - damping[1] * v_t
+    };
     let arm = n.cross(f_t);
-    let moment = (twist * n + bending) * keep_moments;
+    let moment = (twist * n + to_world(bending)) * keep_moments;
     BondOutput {
         force_on_i: f_n * n + f_t,
         torque_on_i: -c_i * arm + moment,
@@ -344,7 +434,7 @@ mod tests {
     }
 
     fn at_rest(d: DVec3) -> BondState {
-        BondState { normal: d.normalize(), ..Default::default() }
+        BondState::at_rest(d.normalize())
     }
 
     fn constants(d: DVec3, preload: f64) -> BondConstants {
@@ -379,10 +469,11 @@ mod tests {
         let o = bond_force(&mut s, &constants(d, 0.0), &i, dt, true);
         // the contact point also moves by −c_i ω_i × n: (20 ẑ × x̂) c_i = 20 c_i ŷ
         let v_t = 1e-3 - 20.0 * 1e-4;
-        assert!((s.shear_force.y + 1e6 * v_t * dt).abs() < 1e-18, "{}", s.shear_force);
+        let (shear, bending) = (s.to_world(s.shear_force), s.to_world(s.bending_moment));
+        assert!((shear - DVec3::new(0.0, -1e6 * v_t * dt, 0.0)).length() < 1e-18, "{shear}");
         assert!((s.twisting_moment + 1e-3 * 10.0 * dt).abs() < 1e-22);
-        assert!((s.bending_moment.z + 2e-3 * 20.0 * dt).abs() < 1e-22);
-        let moment = s.twisting_moment * s.normal + s.bending_moment;
+        assert!((bending - DVec3::new(0.0, 0.0, -2e-3 * 20.0 * dt)).length() < 1e-22, "{bending}");
+        let moment = s.twisting_moment * s.normal() + bending;
         assert!((o.torque_on_i - o.torque_on_j - 2.0 * moment).length() < 1e-20);
     }
 
@@ -399,12 +490,52 @@ mod tests {
             assert!((w.length() - v.length()).abs() < 1e-15);
         }
         assert_eq!(rotate_with_pair(v, a, a, 0.0), v);
-        // the small-angle spin is the exact one
+        // the small-angle spin is the exact one: its Taylor error is 1e-22, what is left is
+        // rounding (a few ulp of the vector; measured 1.6e-16 on a vector of length 1.05)
         let exact = {
             let v1 = rotate_with_pair(v, a, b, 0.0);
             let (s, c) = 5e-4f64.sin_cos();
             v1 * c + b.cross(v1) * s + b * (b.dot(v1) * (1.0 - c))
         };
-        assert!((rotate_with_pair(v, a, b, 5e-4) - exact).length() < 1e-16);
+        assert!((rotate_with_pair(v, a, b, 5e-4) - exact).length() < 4.0 * f64::EPSILON * v.length());
+    }
+
+    /// A frame made for a normal has that normal and orthonormal axes, whichever way it
+    /// points (down included, where the minimal rotation from z degenerates).
+    #[test]
+    fn a_frame_for_a_normal_is_orthonormal_around_it() {
+        for n in [DVec3::Z, -DVec3::Z, DVec3::X, DVec3::new(1e-9, 0.0, -1.0), DVec3::new(0.3, -0.8, -0.45)] {
+            let n = n.normalize();
+            let [t1, t2, z] = frame_axes(frame_for_normal(n));
+            assert!((z - n).length() < 1e-15, "{n}: {z}");
+            for (a, b) in [(t1, t2), (t1, z), (t2, z)] {
+                assert!(a.dot(b).abs() < 1e-15);
+            }
+            assert!((t1.length() - 1.0).abs() < 1e-15 && (t2.length() - 1.0).abs() < 1e-15);
+            assert!((t1.cross(t2) - z).length() < 1e-15, "right-handed");
+        }
+    }
+
+    /// Seen from the other grain every vector of a state is negated (the frame turned by π
+    /// exactly, its axes then negated to rounding), and flipping twice gives the components
+    /// and the axes back exactly.
+    #[test]
+    fn a_flipped_state_negates_every_vector() {
+        let s = BondState {
+            frame: frame_for_normal(DVec3::new(0.2, 0.5, -0.6).normalize()),
+            shear_force: DVec2::new(0.3, -1.2),
+            twisting_moment: 2e-3,
+            bending_moment: DVec2::new(-4e-4, 7e-4),
+        };
+        let f = s.flipped();
+        let close = |a: DVec3, b: DVec3| (a - b).length() <= 4.0 * f64::EPSILON * b.length();
+        assert!(close(f.normal(), -s.normal()));
+        assert!(close(f.to_world(f.shear_force), -s.to_world(s.shear_force)));
+        assert!(close(f.to_world(f.bending_moment), -s.to_world(s.bending_moment)));
+        assert!(close(f.twisting_moment * f.normal(), -(s.twisting_moment * s.normal())));
+        let back = f.flipped();
+        assert_eq!((back.shear_force, back.bending_moment), (s.shear_force, s.bending_moment));
+        assert_eq!(back.frame.to_array().map(|x| x.abs()), s.frame.to_array().map(|x| x.abs()));
+        assert_eq!(frame_axes(back.frame), frame_axes(s.frame));
     }
 }
