@@ -125,8 +125,9 @@ impl<T: Column> StateColumns<T> {
     /// Store `s` as entry `i`.
     #[inline(always)]
     pub fn set(&mut self, i: usize, s: &BondState) {
-        let q = &mut self.frame;
-        (q[0].put(i, s.frame.x), q[1].put(i, s.frame.y), q[2].put(i, s.frame.z), q[3].put(i, s.frame.w));
+        for (column, v) in self.frame.iter_mut().zip(s.frame.to_array()) {
+            column.put(i, v);
+        }
         self.shear_force[0].put(i, s.shear_force.x);
         self.shear_force[1].put(i, s.shear_force.y);
         self.twisting_moment.put(i, s.twisting_moment);
