@@ -80,6 +80,16 @@ pub enum AfterFailure {
     },
 }
 
+impl AfterFailure {
+    /// The Coulomb coefficient of cracked cement (0 where failed cement does not stay).
+    pub fn crack_friction(&self) -> f64 {
+        match *self {
+            AfterFailure::Confined { friction } => friction,
+            AfterFailure::Contact => 0.0,
+        }
+    }
+}
+
 /// The yield candidate points of a bond with their tractions per unit load
 /// (`contact_laws::yield_check::cement_points`).
 pub type YieldPoints = [(YieldLocation, [f64; 4]); 3];
@@ -286,11 +296,10 @@ impl Bonds {
     /// Bond `b`'s constants: stiffnesses, preload, distance at formation, damping, crack.
     pub fn constants(&self, b: usize) -> BondConstants {
         let crack = if self.is_cracked(b) {
-            let friction = match self.cements[self.geometry[b].cement as usize].after_failure {
-                AfterFailure::Confined { friction } => friction,
-                AfterFailure::Contact => 0.0,
-            };
-            Crack { cracked: true, friction }
+            Crack {
+                cracked: true,
+                friction: self.cements[self.geometry[b].cement as usize].after_failure.crack_friction(),
+            }
         } else {
             Crack::INTACT
         };

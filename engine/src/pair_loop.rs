@@ -522,14 +522,8 @@ impl BondBatch {
             let cracked = v.cracked.get(b).copied().unwrap_or(false);
             self.cracked[n] = cracked;
             // the cold geometry (a cache line per bond) is read only for a cracked bond
-            self.crack_friction[n] = if cracked {
-                match v.cements[v.geometry[b].cement as usize].after_failure {
-                    crate::bonds::AfterFailure::Confined { friction } => friction,
-                    _ => 0.0,
-                }
-            } else {
-                0.0
-            };
+            self.crack_friction[n] =
+                if cracked { v.cements[v.geometry[b].cement as usize].after_failure.crack_friction() } else { 0.0 };
         }
     }
 
