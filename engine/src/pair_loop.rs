@@ -141,7 +141,7 @@ impl PairRecord {
 const BATCH: usize = 64;
 
 /// Bonded pairs gathered before the bond law runs on them: fewer than [`BATCH`], since a bond
-/// lane holds about twice a Hertz lane's numbers (53 against 29); at 16 lanes the two batches
+/// lane holds about twice a Hertz lane's numbers (≈ 50 against 29); at 16 lanes the two batches
 /// take ≈ 7 kB and 15 kB, well inside L1 (measured ≈ 5% faster than 64 lanes on the bonded
 /// bench, within its noise; same bits).
 const BOND_LANES: usize = 16;
