@@ -98,13 +98,7 @@ pub fn run(
         return Err(InputError("--steps must be ≥ 1".into()).into());
     }
     let fidelity: Fidelity = fidelity.parse().map_err(|e: String| InputError(format!("--fidelity: {e}")))?;
-    let gaps = match bond_gaps {
-        "bridged" => GapBonds::Bridged,
-        "none" => GapBonds::None,
-        other => {
-            return Err(InputError(format!("--bond-gaps = {other:?}: valid \"bridged\" or \"none\"")).into());
-        }
-    };
+    let gaps: GapBonds = bond_gaps.parse().map_err(|e: String| InputError(format!("--bond-gaps: {e}")))?;
     if threads == 0 || threads > 1024 {
         return Err(InputError(format!("--threads = {threads}: valid 1..=1024")).into());
     }

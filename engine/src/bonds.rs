@@ -15,9 +15,7 @@
 //! and friction only, [`crate::contact::bond`]) until one of its grains is crushed.
 
 use crate::bond_states::BondStates;
-use crate::contact::bond::{
-    flip_tangent, frame_axes, normal_increment, BondConstants, BondState, BondStiffness, Crack,
-};
+use crate::contact::bond::{flip_tangent, normal_increment, BondConstants, BondState, BondStiffness, Crack};
 use crate::neighbor::{owns, NeighborList};
 use crate::pair_state::PairKey;
 use contact_laws::yield_check::{FailureMode, YieldCriterion, YieldLocation};
@@ -369,9 +367,7 @@ impl Bonds {
             self.preload.push(b.preload);
             self.formed_distance.push(d.length());
             let state = BondState::at_rest(d.normalize());
-            let [t1, t2, _] = frame_axes(state.frame);
-            let preload_shear = seen_from_lo(b.preload_shear);
-            self.preload_shear.push(DVec2::new(preload_shear.dot(t1), preload_shear.dot(t2)));
+            self.preload_shear.push(state.to_frame(seen_from_lo(b.preload_shear)));
             self.state.push(&state);
             self.points.push(b.points);
             self.screen.push(screen);

@@ -70,6 +70,28 @@ pub enum GapBonds {
     None,
 }
 
+impl GapBonds {
+    pub const ALL: [GapBonds; 2] = [GapBonds::Bridged, GapBonds::None];
+
+    /// The name in scene files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            GapBonds::Bridged => "bridged",
+            GapBonds::None => "none",
+        }
+    }
+}
+
+impl std::str::FromStr for GapBonds {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        GapBonds::ALL
+            .into_iter()
+            .find(|g| g.name() == s)
+            .ok_or_else(|| format!("unknown gap rule {s:?}: valid are \"bridged\", \"none\""))
+    }
+}
+
 /// A cementation: the cement and how much of it.
 pub struct CementSpec<'m> {
     pub name: String,

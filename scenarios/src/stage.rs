@@ -481,9 +481,9 @@ fn parse_cement(f: &mut Fields) -> Result<CementStage, SceneError> {
         Some("equal_ratio") => engine::cementation::Distribution::EqualRatio,
         _ => engine::cementation::Distribution::EqualVolume,
     };
-    let gaps = match f.word("gaps", &["bridged", "none"])?.as_deref() {
-        Some("none") => engine::cementation::GapBonds::None,
-        _ => engine::cementation::GapBonds::Bridged,
+    let gaps = match f.word("gaps", &engine::cementation::GapBonds::ALL.map(|g| g.name()))? {
+        Some(w) => w.parse().expect("checked"),
+        None => engine::cementation::GapBonds::default(),
     };
     let fidelity = match f.word("fidelity", &["exact", "table", "fit", "punch"])? {
         Some(w) => w.parse::<Fidelity>().expect("checked"),

@@ -95,6 +95,7 @@ impl BondState {
     }
 
     /// The unit normal `(x_i − x_j)/r` at the last step.
+    #[inline(always)]
     pub fn normal(&self) -> DVec3 {
         frame_axes(self.frame)[2]
     }
@@ -103,6 +104,12 @@ impl BondState {
     pub fn to_world(&self, v: DVec2) -> DVec3 {
         let [t1, t2, _] = frame_axes(self.frame);
         t1 * v.x + t2 * v.y
+    }
+
+    /// A world vector's components along the frame's tangent axes (its normal part dropped).
+    pub fn to_frame(&self, v: DVec3) -> DVec2 {
+        let [t1, t2, _] = frame_axes(self.frame);
+        DVec2::new(v.dot(t1), v.dot(t2))
     }
 }
 
@@ -134,13 +141,6 @@ pub fn frame_axes(q: DQuat) -> [DVec3; 3] {
         DVec3::new(2.0 * (x * y - w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z + w * x)),
         DVec3::new(2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y)),
     ]
-}
-
-/// The normal of the frame `q` (its z axis; [`frame_axes`]`[2]`).
-#[inline(always)]
-fn frame_normal(q: DQuat) -> DVec3 {
-    let (x, y, z, w) = (q.x, q.y, q.z, q.w);
-    DVec3::new(2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y))
 }
 
 /// The minimal rotation taking the unit vector `a` to `b` as the quaternion
@@ -347,7 +347,7 @@ pub fn bond_force_with<const ADVANCE: bool>(
     let r = input.d.length();
     let n = input.d / r;
     let spin = 0.5 * (input.omega_i + input.omega_j).dot(input.d) / r * dt;
-    let frame = rotation(frame_normal(state.frame), n, spin).carry(state.frame);
+    let frame = rotation(state.normal(), n, spin).carry(state.frame);
     let [t1, t2, _] = frame_axes(frame);
     let to_frame = |v: DVec3| DVec2::new(v.dot(t1), v.dot(t2));
     let to_world = |v: DVec2| t1 * v.x + t2 * v.y;
