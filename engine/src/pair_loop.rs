@@ -17,7 +17,8 @@ use crate::bond_states::{BondStatesMut, StateColumns};
 use crate::bonds::{BondGeometry, Cement, YieldPoints, NO_BOND};
 use crate::cell::VelocityGradient;
 use crate::contact::bond::{
-    bond_force, bond_force_with, spin_angle, BondConstants, BondInput, BondState, BondStiffness, Crack, PairRotation,
+    bond_force, bond_force_with, spin_bound_squared, BondConstants, BondInput, BondState, BondStiffness, Crack,
+    PairRotation, SMALL_SPIN,
 };
 use crate::contact::{rolling, HertzMindlin, PairConstants, PairInput, PairOutput};
 use crate::neighbor::{PeriodicImage, PeriodicShifts};
@@ -295,7 +296,7 @@ impl PairLoop<'_> {
         }
         let mut batch = Box::new(Batch::new());
         // the particle whose own pairs are being summed, and its sums
-        let mut sums = OwnerSums { owner: usize::MAX, force: DVec3::ZERO, torque: DVec3::ZERO };
+        let mut sums = OwnerSums::NONE;
         for i in particles {
             let (x_i, v_i, w_i, r_i) = (self.position[i], self.velocity[i], self.angular_velocity[i], self.radius[i]);
             for k in self.first[i] as usize..self.first[i + 1] as usize {
@@ -597,11 +598,11 @@ impl BondBatch {
     /// loop the compiler vectorises, with the small-spin rotation (the caller checked every
     /// spin is small).
     #[inline(always)]
-    fn apply_law<const ADVANCE: bool>(&mut self, dt: f64) {
+    fn apply_law<const ADVANCE: bool, const CRACKS: bool>(&mut self, dt: f64) {
         for b in 0..BOND_LANES {
             let input = self.input(b);
             let mut state = self.state.get(b);
-            let o = bond_force_with::<ADVANCE>(&mut state, &self.constants(b), &input, dt, PairRotation::small);
+            let o = bond_force_with::<ADVANCE, CRACKS>(&mut state, &self.constants(b), &input, dt, PairRotation::small);
             if ADVANCE {
                 self.state.set(b, &state);
             }
@@ -632,14 +633,19 @@ impl BondBatch {
     #[inline(never)]
     fn run_law(&mut self, dt: f64, advance: bool) {
         let mut largest: f64 = 0.0;
+        let mut cracks = false;
         for b in 0..BOND_LANES {
-            let spin = spin_angle(&self.input(b), dt).abs();
-            largest = largest.max(spin);
+            largest = largest.max(spin_bound_squared(&self.input(b), dt));
+            cracks |= self.cracked[b];
         }
-        match (PairRotation::is_small(largest), advance) {
-            (true, true) => self.apply_law::<true>(dt),
-            (true, false) => self.apply_law::<false>(dt),
-            (false, advance) => self.apply_law_scalar(dt, advance),
+        // the bound with a margin of 1% over rounding: every lane's spin is then small
+        let small = largest < (0.99 * SMALL_SPIN) * (0.99 * SMALL_SPIN);
+        match (small, advance, cracks) {
+            (true, true, false) => self.apply_law::<true, false>(dt),
+            (true, true, true) => self.apply_law::<true, true>(dt),
+            (true, false, false) => self.apply_law::<false, false>(dt),
+            (true, false, true) => self.apply_law::<false, true>(dt),
+            (false, advance, _) => self.apply_law_scalar(dt, advance),
         }
     }
 }
@@ -668,6 +674,9 @@ impl PairLoop<'_> {
             return;
         }
         let mut batch = BondBatch::take();
+        // the owner's own bonds are summed locally, as its contacts are (bonds are in slot
+        // order, so an owner's bonds are consecutive)
+        let mut sums = OwnerSums::NONE;
         let mut at = 0;
         while at < count {
             let len = (count - at).min(BOND_LANES);
@@ -688,9 +697,11 @@ impl PairLoop<'_> {
                 batch.store_states(&mut states, at, len);
             }
             // SAFETY: forwarded contract
-            unsafe { self.apply_bonds::<RECORD>(&batch, bond_base + at, pair0, records, yielded, out) };
+            unsafe { self.apply_bonds::<RECORD>(&batch, bond_base + at, pair0, &mut sums, records, yielded, out) };
             at += len;
         }
+        // SAFETY: forwarded contract
+        unsafe { sums.flush(out) };
         BondBatch::give_back(batch);
     }
 
@@ -705,6 +716,7 @@ impl PairLoop<'_> {
         batch: &BondBatch,
         first: usize,
         pair0: usize,
+        sums: &mut OwnerSums,
         records: &mut [PairRecord],
         yielded: &mut Vec<YieldEvent>,
         out: &SharedForces<'_>,
@@ -716,11 +728,15 @@ impl PairLoop<'_> {
             }
             let (i, j, bond) = (batch.owner[b] as usize, batch.partner[b] as usize, first + b);
             let f = batch.force_on_i.get(b);
-            // SAFETY: i is in the block, j one of its partners (caller's contract)
-            unsafe {
-                out.add(i, f, batch.torque_on_i.get(b));
-                out.add(j, -f, batch.torque_on_j.get(b));
+            if i != sums.owner {
+                // SAFETY: forwarded contract
+                unsafe { sums.flush(out) };
+                *sums = OwnerSums { owner: i, force: DVec3::ZERO, torque: DVec3::ZERO };
             }
+            sums.force += f;
+            sums.torque += batch.torque_on_i.get(b);
+            // SAFETY: j is one of the block's partners (caller's contract)
+            unsafe { out.add(j, -f, batch.torque_on_j.get(b)) };
             if RECORD {
                 records[batch.slot[b] as usize - pair0] = PairRecord { force_on_i: f, lever_i: batch.c_i[b] };
             }
@@ -792,6 +808,8 @@ struct OwnerSums {
 }
 
 impl OwnerSums {
+    const NONE: OwnerSums = OwnerSums { owner: usize::MAX, force: DVec3::ZERO, torque: DVec3::ZERO };
+
     /// Add the sums to the owner (once, after its last touching pair).
     ///
     /// # Safety
@@ -800,6 +818,88 @@ impl OwnerSums {
     unsafe fn flush(&self, out: &SharedForces<'_>) {
         if self.owner != usize::MAX {
             unsafe { out.add(self.owner, self.force, self.torque) };
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::contact::bond::frame_for_normal;
+    use rand::{RngExt, SeedableRng};
+
+    /// A batch of random bonds around separation 2R (some in gaps, some overlapping), loaded
+    /// states, mixed velocities and spins; `cracked` marks which lanes have cracked cement and
+    /// `spin` scales the angular velocities (rad per step: `spin / dt`).
+    fn random_batch(rng: &mut rand_chacha::ChaCha8Rng, cracked: &[bool], spin: f64, dt: f64) -> Box<BondBatch> {
+        let mut batch = BondBatch::new();
+        batch.len = BOND_LANES;
+        let mut unit =
+            || DVec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+        for n in 0..BOND_LANES {
+            let r = 1e-4;
+            let d = unit().normalize() * r * (2.0 + 0.02 * unit().x);
+            batch.live[n] = true;
+            batch.d.set(n, d);
+            batch.v_rel.set(n, unit() * 1e-2);
+            batch.omega_i.set(n, unit() * spin / dt);
+            batch.omega_j.set(n, unit() * spin / dt);
+            (batch.r_i[n], batch.r_j[n]) = (r * (1.0 + 0.2 * unit().x), r);
+            batch.k[0][n] = 2e6 * (1.0 + 0.5 * unit().x);
+            batch.k[1][n] = 1e6;
+            batch.k[2][n] = 1e-3;
+            batch.k[3][n] = 2e-3;
+            batch.damping[0][n] = 1e-3;
+            batch.damping[1][n] = 5e-4;
+            batch.preload[n] = 0.1 * unit().x.abs();
+            (batch.preload_shear[0][n], batch.preload_shear[1][n]) = (1e-3 * unit().x, 1e-3 * unit().y);
+            batch.formed_distance[n] = d.length() * (1.0 + 1e-3 * unit().x);
+            batch.cracked[n] = cracked[n];
+            batch.crack_friction[n] = if cracked[n] { 0.5 } else { 0.0 };
+            let tilt = (d.normalize() + 1e-3 * unit()).normalize();
+            let state = BondState {
+                frame: frame_for_normal(tilt),
+                shear_force: glam::DVec2::new(1e-3 * unit().x, 1e-3 * unit().y),
+                twisting_moment: 1e-7 * unit().x,
+                bending_moment: glam::DVec2::new(1e-7 * unit().x, 1e-7 * unit().y),
+            };
+            batch.state.set(n, &state);
+        }
+        batch
+    }
+
+    /// The engine's batched law (vectorised, with the intact-only and small-spin variants)
+    /// gives each lane the scalar [`bond_force`] bit for bit: for intact batches, batches with
+    /// cracked cement in some lanes, fast spins (the scalar path), with and without advancing.
+    #[test]
+    fn the_batched_bond_law_equals_the_scalar_law_bit_for_bit() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let dt = 1e-8;
+        let some_cracked: Vec<bool> = (0..BOND_LANES).map(|n| n % 3 == 1).collect();
+        let none = vec![false; BOND_LANES];
+        for (cracked, spin) in [(&none, 1e-5), (&some_cracked, 1e-5), (&none, 3e-3), (&some_cracked, 3e-3)] {
+            for advance in [true, false] {
+                let mut batch = random_batch(&mut rng, cracked, spin, dt);
+                let before = (0..BOND_LANES).map(|n| (batch.state.get(n), batch.constants(n), batch.input(n)));
+                let expected: Vec<_> = before
+                    .map(|(mut s, c, input)| {
+                        let o = bond_force(&mut s, &c, &input, dt, advance);
+                        (s, o)
+                    })
+                    .collect();
+                batch.run_law(dt, advance);
+                for (n, (s, o)) in expected.iter().enumerate() {
+                    let what = format!("lane {n}, cracked {}, spin {spin}, advance {advance}", cracked[n]);
+                    assert_eq!(batch.force_on_i.get(n), o.force_on_i, "{what}");
+                    assert_eq!(batch.torque_on_i.get(n), o.torque_on_i, "{what}");
+                    assert_eq!(batch.torque_on_j.get(n), o.torque_on_j, "{what}");
+                    assert_eq!(batch.c_i[n], o.c_i, "{what}");
+                    assert_eq!([0, 1, 2, 3].map(|m| batch.loads[m][n]), o.loads, "{what}");
+                    if advance {
+                        assert_eq!(batch.state.get(n), *s, "{what}");
+                    }
+                }
+            }
         }
     }
 }

@@ -312,21 +312,25 @@ pub fn rotate_with_pair(v: DVec3, n_old: DVec3, n_new: DVec3, spin: f64) -> DVec
 #[inline]
 pub fn bond_force(state: &mut BondState, c: &BondConstants, input: &BondInput, dt: f64, advance: bool) -> BondOutput {
     if advance {
-        bond_force_with::<true>(state, c, input, dt, PairRotation::new)
+        bond_force_with::<true, true>(state, c, input, dt, PairRotation::new)
     } else {
-        bond_force_with::<false>(state, c, input, dt, PairRotation::new)
+        bond_force_with::<false, true>(state, c, input, dt, PairRotation::new)
     }
 }
 
-/// The mean spin angle of the pair about its current normal over `dt`, rad.
+/// A bound on the square of the pair's mean spin angle about its normal over `dt` (rad²):
+/// `(½ |ω_i + ω_j| dt)²`, at least the square of the spin [`bond_force_with`] computes, by
+/// Cauchy–Schwarz. No square root, no division: the engine screens a batch with it.
 #[inline(always)]
-pub fn spin_angle(input: &BondInput, dt: f64) -> f64 {
-    0.5 * (input.omega_i + input.omega_j).dot(input.d) / input.d.length() * dt
+pub fn spin_bound_squared(input: &BondInput, dt: f64) -> f64 {
+    let h = 0.5 * dt;
+    (input.omega_i + input.omega_j).length_squared() * (h * h)
 }
 
 /// [`bond_force`] with the frame rotation built by `rotation` (the engine's SIMD lanes use
 /// [`PairRotation::small`], branch-free, on batches whose spins are all small; both give the
-/// same bits there). Written without branches so that it vectorises.
+/// same bits there), and without the cracked law unless `CRACKS` (for batches of intact bonds;
+/// the same bits). Written without branches so that it vectorises.
 ///
 /// A cracked bond (`crack.cracked`) keeps the normal law in compression only: its elastic
 /// normal force is `max(0, P + ΔF_n)` — the increment still telescopes from the distance, so
@@ -336,17 +340,21 @@ pub fn spin_angle(input: &BondInput, dt: f64) -> f64 {
 /// Mindlin's sliding); it carries no moments. While open its lever arm is reported as 0 (not
 /// touching: it is no contact).
 #[inline(always)]
-pub fn bond_force_with<const ADVANCE: bool>(
+pub fn bond_force_with<const ADVANCE: bool, const CRACKS: bool>(
     state: &mut BondState,
     c: &BondConstants,
     input: &BondInput,
     dt: f64,
     rotation: impl Fn(DVec3, DVec3, f64) -> PairRotation,
 ) -> BondOutput {
-    let (k, preload, damping, crack) = (&c.stiffness, c.preload, c.damping, c.crack);
+    let (k, preload, damping) = (&c.stiffness, c.preload, c.damping);
+    // without `CRACKS` the caller guarantees an intact bond: the cracked law folds away
+    debug_assert!(CRACKS || !c.crack.cracked);
+    let crack = Crack { cracked: CRACKS && c.crack.cracked, friction: c.crack.friction };
     let r = input.d.length();
-    let n = input.d / r;
-    let spin = 0.5 * (input.omega_i + input.omega_j).dot(input.d) / r * dt;
+    let inv_r = 1.0 / r;
+    let n = input.d * inv_r;
+    let spin = 0.5 * (input.omega_i + input.omega_j).dot(input.d) * inv_r * dt;
     let frame = rotation(state.normal(), n, spin).carry(state.frame);
     let [t1, t2, _] = frame_axes(frame);
     let to_frame = |v: DVec3| DVec2::new(v.dot(t1), v.dot(t2));
