@@ -366,7 +366,13 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     let trajectory_result = reporter.sink.finish();
     let summary = match result {
         Ok(s) => s,
-        Err(RunError::Scene(e)) => return Err(InputError(e.to_string()).into()),
+        Err(RunError::Scene(e)) => {
+            // bad input found once the run had started (the pack, a stage's values): exit 2
+            // and leave no trajectory of it behind (nor the directory, if that is all it held)
+            let _ = std::fs::remove_file(&traj);
+            let _ = std::fs::remove_dir(a.out);
+            return Err(InputError(e.to_string()).into());
+        }
         Err(e) => anyhow::bail!("{e} (the trajectory up to this point is in {})", traj.display()),
     };
     let blocks = summary.schedule_blocks;

@@ -277,6 +277,26 @@ fn bad_scenes_exit_2_naming_the_key() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// A pack too small for its periodic cell (the cell narrower than twice the pair cutoff, so a
+/// grain could touch two images of one neighbour) is refused before any step: exit 2 naming
+/// `pack.particles`, the number of grains to use, and nothing written.
+#[test]
+fn a_pack_too_small_for_its_periodic_cell_exits_2_and_writes_nothing() {
+    let dir = tmpdir("tinypack");
+    let out = dir.join("o");
+    let o = cemdem()
+        .args(["run", "hydrostatic-uncemented", "--particles", "5", "--quiet", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("pack.particles") && err.contains("twice the pair cutoff"), "{err}");
+    assert!(err.contains("use at least"), "{err}");
+    assert!(!out.exists(), "left behind: {:?}", std::fs::read_dir(&out).map(|d| d.count()));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 /// `view` and `export` refuse a file that is not an MCAP trajectory (empty, text, the magic
 /// alone) with exit 2 naming it, and write no recording or `.pvd`.
 #[test]

@@ -928,6 +928,7 @@ impl Simulation {
         self.cell
             .validate()
             .map_err(|e| format!("at step {}: {e} (a shear stage strained the cell too far)", self.step_count))?;
+        self.check_cell_width().map_err(|e| format!("at step {}: {e}", self.step_count))?;
         let p = &self.particles;
         if let Some(i) = (0..p.len()).find(|&i| !(p.position[i].is_finite() && p.velocity[i].is_finite())) {
             return Err(format!(
@@ -974,6 +975,33 @@ impl Simulation {
         Ok(())
     }
 }
+
+impl Simulation {
+    /// The periodic cell must be at least twice the pair cutoff `2R_max + skin` across each
+    /// pair of faces: the pair list keeps one (the minimum) image per pair, so in a narrower
+    /// cell a grain could touch two images of one neighbour (or its own image), and the
+    /// contacts it misses would let grains pass through each other.
+    pub fn check_cell_width(&self) -> Result<(), String> {
+        let r_max = self.particles.radius.iter().cloned().fold(0.0, f64::max);
+        let needed = 2.0 * (2.0 * r_max + self.neighbors.skin);
+        let width = self.cell.perpendicular_heights().min_element();
+        if width >= needed {
+            return Ok(());
+        }
+        // grains needed for the cell to stay `needed` wide when compacted to a dense packing
+        // (the width scales as the cube root of the volume)
+        let solids: f64 = self.particles.radius.iter().map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3)).sum();
+        let dense_width = width * (solids / self.cell.volume() / DENSE_SOLID_FRACTION).cbrt().min(1.0);
+        let grains = (self.particles.len() as f64 * (needed / dense_width).powi(3)).ceil();
+        Err(format!(
+            "the periodic cell is {width:.3e} m across, less than twice the pair cutoff 2(2R_max + skin) = {needed:.3e} m: a grain could touch two images of one neighbour, which the pair list cannot represent — the pack has too few grains for its cell (use at least ≈ {grains} grains, enough for a dense packing)"
+        ))
+    }
+}
+
+/// A solid fraction beyond what compaction reaches (glass beads: 0.63 at 100 MPa), for the
+/// advice of [`Simulation::check_cell_width`].
+const DENSE_SOLID_FRACTION: f64 = 0.70;
 
 /// [`Simulation::check_finite`] stops a run where a grain moves more than this fraction of its
 /// radius in one step.

@@ -1,8 +1,11 @@
-//! Two-sphere collisions (restitution, energy conservation) and thread-count determinism.
+//! Two-sphere collisions (restitution, energy conservation), thread-count determinism, and
+//! the periodic cell's smallest width.
 
 use engine::contact::HertzMindlin;
 use engine::{Pack, PeriodicCell, Simulation};
 use glam::DVec3;
+
+mod common;
 
 const E: f64 = 66892666287.663445;
 const NU: f64 = 0.27657760090960776;
@@ -236,4 +239,19 @@ fn cylinder_container_pushes_a_sphere_toward_its_axis_with_the_hertz_force() {
         .is_none());
     assert!(Wall::cylinder_container(centre, radius, 2e-3, 2).is_err());
     assert!(Wall::mesh(vec![DVec3::ZERO], vec![[0, 1, 2]]).is_err());
+}
+
+/// The pair list keeps one image per pair, so the periodic cell must be at least twice the
+/// pair cutoff `2R_max + skin` wide: a 2×2×2 lattice of touching grains (4R across; with a skin
+/// of 0.2R the cutoff is 2.2R) is refused, naming the width and the cutoff, and `check_finite`
+/// reports it; 3×3×3 (6R) passes.
+#[test]
+fn a_cell_narrower_than_twice_the_pair_cutoff_is_refused() {
+    let (law, r) = (HertzMindlin::new(E, NU, 0.5, 0.5), 1e-4);
+    let narrow = Simulation::new(&common::lattice_pack(2, DVec3::splat(2.0 * r), r), RHO, law, 1e-9, 0.2 * r);
+    let err = narrow.check_cell_width().unwrap_err();
+    assert!(err.contains("twice the pair cutoff") && err.contains(&format!("{:.3e} m", 4.4 * r)), "{err}");
+    assert!(narrow.check_finite().unwrap_err().contains("twice the pair cutoff"));
+    let wide = Simulation::new(&common::lattice_pack(3, DVec3::splat(2.0 * r), r), RHO, law, 1e-9, 0.2 * r);
+    assert_eq!(wide.check_cell_width(), Ok(()));
 }

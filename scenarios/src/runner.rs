@@ -510,6 +510,8 @@ pub fn initial_state(scene: &Scene) -> Result<RunState, RunError> {
     let mut sim = Simulation::new(&pack, m.density, law, dt, scene.time.skin * r_min);
     sim.options.local_damping = scene.damping.local;
     sim.options.rolling_friction = m.rolling_friction;
+    let pack_key = if scene.pack_file().is_some() { "pack.file" } else { "pack.particles" };
+    sim.check_cell_width().map_err(|message| SceneError::Key { key: pack_key.into(), message })?;
     let initial_porosity = sim.measures().porosity;
     Ok(RunState {
         sim,
