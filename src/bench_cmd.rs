@@ -108,6 +108,7 @@ pub fn run(
     let law = HertzMindlin::new(b.young, b.poisson, b.restitution, b.friction);
     let (sim, seconds, p0, cemented) = pool.install(|| -> anyhow::Result<_> {
         let mut sim = Simulation::new(&pack, b.density, law, b.time_step, b.skin);
+        sim.check_cell_width().map_err(|e| InputError(format!("--pack: {e}")))?;
         let p0 = sim.pressure();
         let cemented = if bonds { Some(cement_bench_pack(&mut sim, &b, fidelity, gaps)?) } else { None };
         let t = Instant::now();
