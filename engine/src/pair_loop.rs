@@ -711,6 +711,7 @@ impl PairLoop<'_> {
     /// # Safety
     /// As [`run_block`](Self::run_block).
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     unsafe fn apply_bonds<const RECORD: bool>(
         &self,
         batch: &BondBatch,
@@ -831,6 +832,7 @@ mod tests {
     /// A batch of random bonds around separation 2R (some in gaps, some overlapping), loaded
     /// states, mixed velocities and spins; `cracked` marks which lanes have cracked cement and
     /// `spin` scales the angular velocities (rad per step: `spin / dt`).
+    #[allow(clippy::needless_range_loop)] // one lane of a dozen arrays per step
     fn random_batch(rng: &mut rand_chacha::ChaCha8Rng, cracked: &[bool], spin: f64, dt: f64) -> Box<BondBatch> {
         let mut batch = BondBatch::new();
         batch.len = BOND_LANES;
