@@ -294,6 +294,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     };
     let overrides = restart.as_ref().map(|c| c.overrides).unwrap_or(cli_overrides);
     let effective = runner::effective_scene(scene, overrides).map_err(|e| InputError(e.to_string()))?;
+    let out_existed = a.out.exists();
     prepare_output_dir("--out", a.out)?;
     let traj = a.out.join("trajectory.mcap");
     let summary_path = a.out.join("summary.json");
@@ -368,9 +369,11 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         Ok(s) => s,
         Err(RunError::Scene(e)) => {
             // bad input found once the run had started (the pack, a stage's values): exit 2
-            // and leave no trajectory of it behind (nor the directory, if that is all it held)
+            // and leave no trajectory of it behind (nor the directory, if this run made it)
             let _ = std::fs::remove_file(&traj);
-            let _ = std::fs::remove_dir(a.out);
+            if !out_existed {
+                let _ = std::fs::remove_dir(a.out);
+            }
             return Err(InputError(e.to_string()).into());
         }
         Err(e) => anyhow::bail!("{e} (the trajectory up to this point is in {})", traj.display()),
