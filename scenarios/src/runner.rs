@@ -125,6 +125,9 @@ pub enum RunError {
     Pack(#[from] engine::pack::PackError),
     #[error("unstable run: {0}")]
     Unstable(String),
+    /// compaction narrowed the periodic cell below twice the pair cutoff
+    #[error("pack too small for its periodic cell: {0}")]
+    PackTooSmall(String),
     #[error("stage {stage} ({kind}, target {target}) did not reach equilibrium within {steps} steps: pressure {pressure:e} Pa, unbalanced-force ratio {ufr:.3e}, coordination {coordination:.2}; {advice}")]
     NotEquilibrated {
         stage: usize,
@@ -1057,6 +1060,7 @@ fn run_stage(
                 observer.frame(sim, &m);
             }
         }
+        sim.check_cell_width().map_err(|e| RunError::PackTooSmall(format!("at step {}: {e}", sim.step_count)))?;
         sim.check_finite().map_err(RunError::Unstable)?;
         let sim = &mut state.sim;
         let progress = state.progress.as_ref().expect("set above");
