@@ -285,25 +285,23 @@ fn bad_scenes_exit_2_naming_the_key() {
 fn a_pack_too_small_for_its_periodic_cell_is_refused_or_stopped_with_the_diagnosis() {
     let dir = tmpdir("tinypack");
     let out = dir.join("o");
-    let o = cemdem()
-        .args(["run", "hydrostatic-uncemented", "--particles", "5", "--quiet", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
+    let run = |particles: &str| {
+        let o = cemdem()
+            .args(["run", "hydrostatic-uncemented", "--particles", particles, "--quiet", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
+    };
+    let (code, err) = run("5");
+    assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("pack.particles") && err.contains("twice the pair cutoff"), "{err}");
     assert!(err.contains("use at least"), "{err}");
     assert!(!out.exists(), "left behind: {:?}", std::fs::read_dir(&out).map(|d| d.count()));
     // 12 grains fit at the start and no longer once compaction narrows the cell: the run
     // stops with that diagnosis (exit 1), keeping its trajectory so far
-    let o = cemdem()
-        .args(["run", "hydrostatic-uncemented", "--particles", "12", "--quiet", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{err}");
+    let (code, err) = run("12");
+    assert_eq!(code, Some(1), "{err}");
     assert!(err.contains("pack too small for its periodic cell") && err.contains("use at least"), "{err}");
     assert!(out.join("trajectory.mcap").exists() && !out.join("summary.json").exists());
     std::fs::remove_dir_all(&dir).ok();

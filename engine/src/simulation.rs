@@ -923,12 +923,19 @@ impl Simulation {
         (self.particles.bytes() + self.neighbors.bytes() + pairs) as f64 / self.particles.len() as f64
     }
 
-    /// Any non-finite position or velocity: the run has gone unstable.
+    /// The run's health: the cell wide enough ([`check_cell_width`](Self::check_cell_width)),
+    /// then [`check_dynamics`](Self::check_dynamics).
     pub fn check_finite(&self) -> Result<(), String> {
+        self.check_cell_width().map_err(|e| format!("at step {}: {e}", self.step_count))?;
+        self.check_dynamics()
+    }
+
+    /// A sound cell shape, and no non-finite position or velocity, runaway motion or excessive
+    /// overlap: the run has not gone unstable.
+    pub fn check_dynamics(&self) -> Result<(), String> {
         self.cell
             .validate()
             .map_err(|e| format!("at step {}: {e} (a shear stage strained the cell too far)", self.step_count))?;
-        self.check_cell_width().map_err(|e| format!("at step {}: {e}", self.step_count))?;
         let p = &self.particles;
         if let Some(i) = (0..p.len()).find(|&i| !(p.position[i].is_finite() && p.velocity[i].is_finite())) {
             return Err(format!(

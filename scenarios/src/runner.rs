@@ -1061,7 +1061,7 @@ fn run_stage(
             }
         }
         sim.check_cell_width().map_err(|e| RunError::PackTooSmall(format!("at step {}: {e}", sim.step_count)))?;
-        sim.check_finite().map_err(RunError::Unstable)?;
+        sim.check_dynamics().map_err(RunError::Unstable)?;
         let sim = &mut state.sim;
         let progress = state.progress.as_ref().expect("set above");
         let stress = rows(&sim.contact_stress());
