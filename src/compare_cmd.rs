@@ -293,15 +293,13 @@ fn plot_compare(compare: &Value, out: &Path) -> anyhow::Result<()> {
                 bonds_chart.draw_series(broken.iter().map(|&p| Circle::new(p, 3, c.filled())))?;
             }
         }
-        for chart in [&mut crushed_chart] {
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperLeft)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 14))
-                .draw()?;
-        }
+        crushed_chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .draw()?;
         bonds_chart
             .configure_series_labels()
             .position(SeriesLabelPosition::LowerRight)

@@ -355,7 +355,8 @@ pub fn plot_moduli(records: &[scenarios::runner::ModuliRecord], title: &str, out
             );
             [r.vs, Some(r.vs_affine), None, Some(t.1)]
         };
-        let specs: [(&str, Vec<(&str, Get, RGBColor)>); 3] = [
+        type Panel<'a> = (&'a str, Vec<(&'a str, Get, RGBColor)>);
+        let specs: [Panel; 3] = [
             ("bulk modulus K (GPa)", vec![("K", k, blue)]),
             ("shear modulus G (GPa)", vec![("G", g, red)]),
             ("velocity (m/s)", vec![("Vp", vp, blue), ("Vs", vs, red)]),

@@ -7,7 +7,7 @@ use clap::{Args, Subcommand};
 use contact_laws::table::{ContactTable, TableError, TableKey};
 use contact_laws::{Elastic, Geometry, Mode};
 use serde_json::json;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(Subcommand, Debug)]
 pub enum TableCommand {
@@ -120,7 +120,7 @@ fn build(a: &BuildArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn load(file: &PathBuf) -> anyhow::Result<ContactTable> {
+fn load(file: &Path) -> anyhow::Result<ContactTable> {
     ContactTable::load(file).map_err(table_error)
 }
 
@@ -203,7 +203,7 @@ fn query(q: &QueryArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn info(file: &PathBuf) -> anyhow::Result<()> {
+fn info(file: &Path) -> anyhow::Result<()> {
     let t = load(file)?;
     let k = &t.payload.key;
     println!("table {}", file.display());

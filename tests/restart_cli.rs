@@ -37,8 +37,11 @@ fn json(path: &Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))).unwrap()
 }
 
+/// Vectors as the bits of their components.
+type Bits = Vec<[u64; 3]>;
+
 /// Positions, velocities, spins, step and time of the run's final checkpoint, as bits.
-fn final_state(dir: &Path) -> (Vec<[u64; 3]>, Vec<[u64; 3]>, Vec<[u64; 3]>, u64, u64) {
+fn final_state(dir: &Path) -> (Bits, Bits, Bits, u64, u64) {
     let c = scenarios::checkpoint::read(&dir.join("checkpoint.ckpt")).unwrap();
     let p = &c.state.sim.particles;
     let bits = |v: &[glam::DVec3]| v.iter().map(|x| x.to_array().map(f64::to_bits)).collect::<Vec<_>>();

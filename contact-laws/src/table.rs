@@ -818,16 +818,14 @@ impl Accumulator {
     }
 
     fn candidates(&self, i: usize) -> [f64; 4] {
-        let mut out = [0.0; 4];
-        for c in 0..4 {
+        std::array::from_fn(|c| {
             let same_sign = self.sign[i][c].abs() > 0.999;
-            out[c] = if self.any_zero[i][c] || !same_sign {
+            if self.any_zero[i][c] || !same_sign {
                 self.linear[i][c]
             } else {
                 self.sign[i][c].signum() * self.log_abs[i][c].exp()
-            };
-        }
-        out
+            }
+        })
     }
 }
 

@@ -96,8 +96,7 @@ pub fn surface_loads(sim: &Simulation, poisson: f64) -> Vec<SurfaceLoad> {
     let nl = &sim.neighbors;
     let records = sim.pair_records();
     let bonds = &sim.bonds;
-    for k in 0..nl.pairs() {
-        let o = &records[k];
+    for (k, o) in records[..nl.pairs()].iter().enumerate() {
         if !o.touching() {
             continue;
         }

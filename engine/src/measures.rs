@@ -47,6 +47,7 @@ pub(crate) fn mat_to_array(m: DMat3) -> [[f64; 3]; 3] {
 }
 
 /// `q = √(3/2 s:s)` of a stress given as rows (symmetrised), Pa.
+#[allow(clippy::needless_range_loop)] // the tensor's indices a, b
 pub fn von_mises(stress: &[[f64; 3]; 3]) -> f64 {
     let p = (stress[0][0] + stress[1][1] + stress[2][2]) / 3.0;
     let mut ss = 0.0;

@@ -83,7 +83,7 @@ impl Pack {
                 .map(|s| s.parse::<f64>())
                 .collect::<Result<_, _>>()
                 .map_err(|e| bad(line, format!("{e}")))?;
-            if !(v[3].is_finite() && v[3] > 0.0) || !v[..3].iter().all(|x| x.is_finite()) {
+            if !(v[3].is_finite() && v[3] > 0.0 && v[..3].iter().all(|x| x.is_finite())) {
                 return Err(bad(line, "coordinates must be finite and radius > 0".into()));
             }
             ids.push(id);

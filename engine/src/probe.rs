@@ -231,8 +231,7 @@ pub fn uniform_strain_stress_change(base: &Simulation, gradient: &VelocityGradie
     let law = base.law;
     let mut sum = DMat3::ZERO;
     let outer = |a: DVec3, b: DVec3| DMat3::from_cols(a * b.x, a * b.y, a * b.z);
-    for k in 0..nl.pairs() {
-        let o = &records[k];
+    for (k, o) in records[..nl.pairs()].iter().enumerate() {
         if !o.touching() {
             continue;
         }

@@ -847,8 +847,7 @@ impl Simulation {
         let records = self.records();
         let mut elastic = 0.0;
         let mut contact_force_sum = 0.0;
-        for k in 0..nl.pairs() {
-            let o = &records[k];
+        for (k, o) in records[..nl.pairs()].iter().enumerate() {
             if !o.touching() {
                 continue;
             }
@@ -903,8 +902,7 @@ impl Simulation {
         let nl = &self.neighbors;
         let mut pairs = Vec::new();
         let mut forces = Vec::new();
-        for k in 0..nl.pairs() {
-            let o = &records[k];
+        for (k, o) in records[..nl.pairs()].iter().enumerate() {
             if !o.touching() {
                 continue;
             }

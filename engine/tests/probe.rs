@@ -56,9 +56,9 @@ fn a_cubic_lattice_has_the_closed_form_stiffness_affine_uniform_and_relaxed() {
         for (what, c) in columns {
             match m.mode {
                 StrainMode::Axial(k) => {
-                    for i in 0..3 {
+                    for (i, &c_i) in c[..3].iter().enumerate() {
                         let want = if i == k { c11 } else { c12 };
-                        close(c[i], want, 1e-4, &format!("{what} {} C{}{}", m.mode.name(), i + 1, k + 1));
+                        close(c_i, want, 1e-4, &format!("{what} {} C{}{}", m.mode.name(), i + 1, k + 1));
                     }
                 }
                 StrainMode::Shear(k) => close(c[3 + k], c66, 1e-4, &format!("{what} {}", m.mode.name())),

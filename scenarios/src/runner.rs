@@ -503,7 +503,7 @@ pub fn initial_state(scene: &Scene) -> Result<RunState, RunError> {
         None => {
             let path = scene.pack_file().expect("a scene without a random pack has a file");
             let pack = Pack::read(&path)?;
-            pack.cell.validate().map_err(|e| engine::pack::PackError::Generation(e))?;
+            pack.cell.validate().map_err(engine::pack::PackError::Generation)?;
             pack
         }
     };
@@ -1093,7 +1093,7 @@ fn run_stage(
         // crushing is checked at equilibrium states (a stage's end, and again after every
         // re-equilibration), where the quasi-static forces are meant, not in the transients
         if done {
-            if crush_check(state, &ctx, observer)? {
+            if crush_check(state, ctx, observer)? {
                 continue;
             }
             return Ok(finish_stage(state, stage, number, ufr_limit, true, observer));
@@ -1101,7 +1101,7 @@ fn run_stage(
         if in_stage >= max_steps {
             let m = sim.measures();
             if !matches!(stage, Stage::Strain(_)) && error <= band && m.unbalanced_force_ratio < ufr_limit {
-                if crush_check(state, &ctx, observer)? {
+                if crush_check(state, ctx, observer)? {
                     continue;
                 }
                 return Ok(finish_stage(state, stage, number, ufr_limit, false, observer));

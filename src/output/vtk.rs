@@ -150,8 +150,8 @@ vtk_scalar!(u8, "UInt8");
 /// One `<DataArray>` in VTK's inline binary encoding: base64 of the byte count (UInt64, as
 /// `header_type` says) followed by the values.
 fn data_array<T: VtkScalar>(x: &mut String, name: Option<&str>, components: usize, values: &[T]) {
-    let mut raw = Vec::with_capacity(8 + values.len() * std::mem::size_of::<T>());
-    raw.extend_from_slice(&((values.len() * std::mem::size_of::<T>()) as u64).to_le_bytes());
+    let mut raw = Vec::with_capacity(8 + std::mem::size_of_val(values));
+    raw.extend_from_slice(&(std::mem::size_of_val(values) as u64).to_le_bytes());
     for v in values {
         v.put(&mut raw);
     }
