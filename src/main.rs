@@ -227,9 +227,9 @@ The crushing onset is the lowest curve pressure at which at least 1% of the orig
         /// Output directory of `cemdem run`
         dir: PathBuf,
     },
-    /// Time the plain Hertz–Mindlin stepping on a pack (the LIGGGHTS baseline workload).
+    /// Time the stepping on a pack: plain Hertz–Mindlin (the LIGGGHTS baseline workload), or with its contacts cemented first (--bonds).
     #[command(
-        after_help = "Example:\n  cemdem bench --pack ../shared/bench/packs/pack_50000.txt --steps 1000 --threads 2 --json"
+        after_help = "Examples:\n  cemdem bench --pack ../shared/bench/packs/pack_50000.txt --steps 1000 --threads 2 --json\n  cemdem bench --pack ../shared/bench/packs/pack_50000.txt --steps 400 --bonds --json"
     )]
     Bench {
         /// Pack file (`# box ...` line, then `id x y z radius` rows, SI)
