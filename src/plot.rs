@@ -294,12 +294,19 @@ pub fn plot_compaction(
     })
 }
 
+/// `(Vp, Vs)` of the contact-cement theory with solved `S_n`, `S_t`, where there is one.
+fn solved_velocities(r: &scenarios::runner::ModuliRecord) -> Option<(f64, f64)> {
+    let moduli = engine::probe::Moduli { bulk: r.bulk_modulus_theory_solved?, shear: r.shear_modulus_theory_solved? };
+    Some(engine::probe::velocities(moduli, r.density))
+}
+
 /// The moduli figure (like the paper's Fig. 7): bulk and shear moduli (GPa) and the wave
 /// velocities (m/s) of the probed states against the cement fraction of the pore space (%)
 /// (against the pressure, MPa, when every probe has the same cement):
 /// relaxed DEM (filled circles, solid), affine DEM (open squares), the uniform-strain sum on the
-/// pack's own network (crosses) and the closed-form theory (dashed: contact-cement for cemented
-/// states, Digby/Walton for uncemented). Written atomically.
+/// pack's own network (crosses), the closed-form theory (dashed: contact-cement for cemented
+/// states, Digby/Walton for uncemented) and the contact-cement form with solved `S_n`, `S_t`
+/// (dotted, open circles). Written atomically.
 pub fn plot_moduli(records: &[scenarios::runner::ModuliRecord], title: &str, out: &Path) -> anyhow::Result<()> {
     if records.is_empty() {
         anyhow::bail!("no probe stage: nothing to plot");
@@ -322,13 +329,14 @@ pub fn plot_moduli(records: &[scenarios::runner::ModuliRecord], title: &str, out
         let panels = root.split_evenly((1, 3));
         let blue = RGBColor(40, 100, 200);
         let red = RGBColor(200, 40, 40);
-        type Get = fn(&scenarios::runner::ModuliRecord) -> [Option<f64>; 4];
+        type Get = fn(&scenarios::runner::ModuliRecord) -> [Option<f64>; 5];
         let k: Get = |r| {
             [
                 r.bulk_modulus,
                 Some(r.bulk_modulus_affine),
                 Some(r.bulk_modulus_uniform_strain),
                 Some(r.bulk_modulus_theory),
+                r.bulk_modulus_theory_solved,
             ]
             .map(|v| v.map(|v| v / 1e9))
         };
@@ -338,6 +346,7 @@ pub fn plot_moduli(records: &[scenarios::runner::ModuliRecord], title: &str, out
                 Some(r.shear_modulus_affine),
                 Some(r.shear_modulus_uniform_strain),
                 Some(r.shear_modulus_theory),
+                r.shear_modulus_theory_solved,
             ]
             .map(|v| v.map(|v| v / 1e9))
         };
@@ -346,14 +355,14 @@ pub fn plot_moduli(records: &[scenarios::runner::ModuliRecord], title: &str, out
                 engine::probe::Moduli { bulk: r.bulk_modulus_theory, shear: r.shear_modulus_theory },
                 r.density,
             );
-            [r.vp, Some(r.vp_affine), None, Some(t.0)]
+            [r.vp, Some(r.vp_affine), None, Some(t.0), solved_velocities(r).map(|v| v.0)]
         };
         let vs: Get = |r| {
             let t = engine::probe::velocities(
                 engine::probe::Moduli { bulk: r.bulk_modulus_theory, shear: r.shear_modulus_theory },
                 r.density,
             );
-            [r.vs, Some(r.vs_affine), None, Some(t.1)]
+            [r.vs, Some(r.vs_affine), None, Some(t.1), solved_velocities(r).map(|v| v.1)]
         };
         type Panel<'a> = (&'a str, Vec<(&'a str, Get, RGBColor)>);
         let specs: [Panel; 3] = [
@@ -406,16 +415,25 @@ pub fn plot_moduli(records: &[scenarios::runner::ModuliRecord], title: &str, out
                 chart
                     .draw_series(DashedLineSeries::new(theory.clone(), 8, 6, color.stroke_width(2)))?
                     .label(if by_cement {
-                        format!("{name} theory (Digby/Walton uncemented, contact cement)")
+                        format!("{name} theory (Digby; contact cement)")
                     } else {
                         format!("{name} theory (Digby/Walton)")
                     })
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(1)));
                 chart.draw_series(theory.iter().map(|&p| TriangleMarker::new(p, 5, color.mix(0.6).filled())))?;
+                let solved = col(4);
+                if !solved.is_empty() {
+                    chart
+                        .draw_series(DashedLineSeries::new(solved.clone(), 2, 4, color.stroke_width(2)))?
+                        .label(format!("{name} contact cement, solved S"))
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 6, y)], color.stroke_width(2)));
+                    chart.draw_series(solved.iter().map(|&p| Circle::new(p, 4, color.stroke_width(1))))?;
+                }
             }
+            // the moduli rise with cement (and pressure): the lower right is free for the legend
             chart
                 .configure_series_labels()
-                .position(SeriesLabelPosition::UpperLeft)
+                .position(SeriesLabelPosition::LowerRight)
                 .background_style(WHITE.mix(0.85))
                 .border_style(BLACK)
                 .label_font(("sans-serif", 14))

@@ -72,6 +72,13 @@ fn moduli_vs_cement_writes_the_moduli_and_repeats_for_threads_and_a_restart() {
             assert!(r[k].as_f64().is_some_and(|x| x.is_finite() && x >= 0.0), "{k}: {}", r[k]);
         }
     }
+    // the closed form with solved S_n, S_t: null uncemented, a modulus for each cemented state
+    assert!(m[0]["bulk_modulus_theory_solved"].is_null() && m[0]["shear_modulus_theory_solved"].is_null());
+    for r in &m[1..] {
+        for k in ["bulk_modulus_theory_solved", "shear_modulus_theory_solved"] {
+            assert!(r[k].as_f64().is_some_and(|x| x.is_finite() && x > 0.0), "{k}: {}", r[k]);
+        }
+    }
     // more cement, stiffer pack
     let k: Vec<f64> = m.iter().map(|r| r["bulk_modulus"].as_f64().unwrap()).collect();
     assert!(k.windows(2).all(|w| w[1] > w[0]), "{k:?}");

@@ -7,7 +7,8 @@
 //! series), e.g. Mavko, Mukerji & Dvorkin, *The Rock Physics Handbook*, §5.4.
 
 use crate::analytic::dny94_fits;
-use crate::params::Elastic;
+use crate::params::{CementedContact, Elastic};
+use crate::{solve, ContactError, Geometry, Mode, SolverOptions};
 use std::f64::consts::PI;
 
 /// Hertz–Mindlin (Digby 1981 without initial bonding, = Walton 1987 no-slip) moduli of a dry
@@ -51,16 +52,94 @@ pub fn contact_cement_network(
     if alphas.is_empty() {
         return (0.0, 0.0);
     }
-    let (sn, st) = alphas.iter().fold((0.0, 0.0), |(a, b), &x| {
-        let (n, t) = dny94_fits(grain, cement, x);
-        (a + n, b + t)
-    });
-    let m = alphas.len() as f64;
-    let (gc, nuc) = (cement.shear_modulus, cement.poisson);
-    let mc = 2.0 * gc * (1.0 - nuc) / (1.0 - 2.0 * nuc);
+    let factors: Vec<(f64, f64)> = alphas.iter().map(|&x| dny94_fits(grain, cement, x)).collect();
+    contact_cement_from_factors(cement, coordination, porosity, &factors)
+}
+
+/// The contact-cement closed form from given `(S_n, S_t)` of each contact, averaged:
+/// `K = C(1−φ) M_c ⟨S_n⟩ / 6`, `G = 3K/5 + 3C(1−φ) G_c ⟨S_t⟩ / 20`. Returns `(K, G)`, Pa.
+pub fn contact_cement_from_factors(
+    cement: &Elastic,
+    coordination: f64,
+    porosity: f64,
+    factors: &[(f64, f64)],
+) -> (f64, f64) {
+    if factors.is_empty() {
+        return (0.0, 0.0);
+    }
+    let (sn, st) = factors.iter().fold((0.0, 0.0), |(a, b), &(n, t)| (a + n, b + t));
+    let m = factors.len() as f64;
     let n = coordination * (1.0 - porosity);
-    let k = n * mc * (sn / m) / 6.0;
-    (k, 0.6 * k + 3.0 * n * gc * (st / m) / 20.0)
+    let k = n * cement.constrained_modulus() * (sn / m) / 6.0;
+    (k, 0.6 * k + 3.0 * n * cement.shear_modulus * (st / m) / 20.0)
+}
+
+/// The contact-cement model's `S_n`, `S_t` from the solution of the contact laws (eqns 12
+/// and 18, point contact of identical spheres, cement radius `α = b/R`) instead of the
+/// fits: by the fits' own definition `S_n = k_n/(2πR M_c)`, `S_t = k_t/(2πR G_c)` with `k`
+/// the stiffness per grain ([`ModeSolution::stiffness`](crate::ModeSolution)).
+pub fn solved_cement_factors(
+    grain: &Elastic,
+    cement: &Elastic,
+    alpha: f64,
+    options: &SolverOptions,
+) -> Result<(f64, f64), ContactError> {
+    let contact = CementedContact {
+        grain: *grain,
+        cement: *cement,
+        grain_radius: 1.0,
+        cement_radius: alpha,
+        geometry: Geometry::PointContact,
+    };
+    let normal = solve(&contact, Mode::Normal, options)?.stiffness;
+    let shear = solve(&contact, Mode::Shear, options)?.stiffness;
+    Ok((normal / (2.0 * PI * cement.constrained_modulus()), shear / (2.0 * PI * cement.shear_modulus)))
+}
+
+/// Nodes of [`contact_cement_network_solved`]'s interpolation in α.
+pub const SOLVED_FACTOR_NODES: usize = 32;
+
+/// [`contact_cement_network`] with each contact's `S_n`, `S_t` from the contact laws'
+/// solution ([`solved_cement_factors`]) rather than the fits: the closed form without its
+/// fitting error (the fits miss the solution by up to a few percent inside their window and
+/// more outside it). The factors are solved at [`SOLVED_FACTOR_NODES`] values of α spaced
+/// evenly in `ln α` over the contacts' range and interpolated linearly in `(ln α, ln S)`
+/// (`S` is close to a power of α). Returns `(K, G)`, Pa.
+pub fn contact_cement_network_solved(
+    grain: &Elastic,
+    cement: &Elastic,
+    coordination: f64,
+    porosity: f64,
+    alphas: &[f64],
+    options: &SolverOptions,
+) -> Result<(f64, f64), ContactError> {
+    if alphas.is_empty() {
+        return Ok((0.0, 0.0));
+    }
+    let (lo, hi) = alphas.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
+    let factors: Vec<(f64, f64)> = if hi / lo - 1.0 < 1e-9 {
+        vec![solved_cement_factors(grain, cement, lo, options)?; alphas.len()]
+    } else {
+        let (l0, l1) = (lo.ln(), hi.ln());
+        let step = (l1 - l0) / (SOLVED_FACTOR_NODES - 1) as f64;
+        let nodes = (0..SOLVED_FACTOR_NODES)
+            .map(|i| {
+                let alpha = if i + 1 == SOLVED_FACTOR_NODES { hi } else { (l0 + i as f64 * step).exp() };
+                solved_cement_factors(grain, cement, alpha, options).map(|(n, t)| (n.ln(), t.ln()))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        alphas
+            .iter()
+            .map(|&x| {
+                let u = ((x.ln() - l0) / step).clamp(0.0, (SOLVED_FACTOR_NODES - 1) as f64);
+                let i = (u.floor() as usize).min(SOLVED_FACTOR_NODES - 2);
+                let w = u - i as f64;
+                let lerp = |a: f64, b: f64| ((1.0 - w) * a + w * b).exp();
+                (lerp(nodes[i].0, nodes[i + 1].0), lerp(nodes[i].1, nodes[i + 1].1))
+            })
+            .collect()
+    };
+    Ok(contact_cement_from_factors(cement, coordination, porosity, &factors))
 }
 
 /// Cement radius ratio `α = b/R` of the contact-cement scheme (cement at the contacts) for a
@@ -106,5 +185,25 @@ mod tests {
         assert!((contact_cement_alpha(0.36, 6.0, 1.6) / a1 - 2.0).abs() < 1e-12);
         // 10% of the pore space at C = 6, φ = 0.36: α ≈ 0.43
         assert!((a1 - 2.0 * (0.036f64 / (18.0 * 0.64)).powf(0.25)).abs() < 1e-15);
+    }
+
+    /// The solved network form interpolates the per-contact solution: against direct solves
+    /// at off-node α (a spread like a cemented pack's, 0.08–0.6), the mean factors agree to
+    /// 1e-4; one α for every contact is solved directly.
+    #[test]
+    fn solved_contact_cement_interpolates_the_contact_law_solution() {
+        let (grain, cement, options) = (Elastic::glass(), Elastic::epoxy(), SolverOptions::default());
+        let alphas: Vec<f64> = (0..9).map(|i| 0.08 + 0.065 * i as f64 + 0.013 * ((i * i) % 5) as f64).collect();
+        let direct: Vec<(f64, f64)> =
+            alphas.iter().map(|&a| solved_cement_factors(&grain, &cement, a, &options).unwrap()).collect();
+        let (k_direct, g_direct) = contact_cement_from_factors(&cement, 6.5, 0.37, &direct);
+        let (k, g) = contact_cement_network_solved(&grain, &cement, 6.5, 0.37, &alphas, &options).unwrap();
+        assert!((k / k_direct - 1.0).abs() < 1e-4, "K {k} vs direct {k_direct}");
+        assert!((g / g_direct - 1.0).abs() < 1e-4, "G {g} vs direct {g_direct}");
+        let one = contact_cement_network_solved(&grain, &cement, 6.5, 0.37, &[0.3; 4], &options).unwrap();
+        assert_eq!(one, contact_cement_from_factors(&cement, 6.5, 0.37, &[direct_at(0.3); 4]));
+        fn direct_at(a: f64) -> (f64, f64) {
+            solved_cement_factors(&Elastic::glass(), &Elastic::epoxy(), a, &SolverOptions::default()).unwrap()
+        }
     }
 }

@@ -145,6 +145,8 @@ pub enum RunError {
     Table(String),
     #[error("stage {stage} (cement): {message}")]
     Cement { stage: usize, message: String },
+    #[error("stage {stage} (probe): {message}")]
+    Probe { stage: usize, message: String },
 }
 
 /// Command-line overrides of a scene.
@@ -289,6 +291,13 @@ pub struct ModuliRecord {
     pub shear_modulus_uniform_strain: f64,
     pub bulk_modulus_theory: f64,
     pub shear_modulus_theory: f64,
+    /// the contact-cement closed form with each bond's `S_n`, `S_t` solved from the contact
+    /// laws instead of fitted (`contact_laws::effective_medium::contact_cement_network_solved`):
+    /// the theory without its fitting error, Pa; absent for an uncemented state
+    #[serde(default)]
+    pub bulk_modulus_theory_solved: Option<f64>,
+    #[serde(default)]
+    pub shear_modulus_theory_solved: Option<f64>,
     /// "contact_cement" or "digby_walton"
     pub theory: String,
     /// the theory's inputs: coordination, porosity, pressure or α = b/R, Λn, Λt
@@ -803,6 +812,7 @@ fn probe_stage(
     let grain = contact_laws::Elastic::new(g, nu);
     let n = sim.particles.len().max(1) as f64;
     let intact = sim.bonds.intact();
+    let mut solved = None;
     let (theory, (k_theory, g_theory), theory_inputs) = match state.pack_cement {
         Some(c) if intact > 0 => {
             let cement = contact_laws::Elastic::new(c.shear_modulus, c.poisson);
@@ -813,6 +823,20 @@ fn probe_stage(
                 .collect();
             let alpha = alphas.iter().sum::<f64>() / alphas.len() as f64;
             let (ln, lt) = contact_laws::analytic::dny94_lambdas(&grain, &cement);
+            solved = Some(
+                contact_laws::effective_medium::contact_cement_network_solved(
+                    &grain,
+                    &cement,
+                    cb,
+                    m.porosity,
+                    &alphas,
+                    &Default::default(),
+                )
+                .map_err(|e| RunError::Probe {
+                    stage: number,
+                    message: format!("the contact-cement theory's solved S_n, S_t: {e}"),
+                })?,
+            );
             (
                 "contact_cement",
                 contact_laws::effective_medium::contact_cement_network(&grain, &cement, cb, m.porosity, &alphas),
@@ -877,6 +901,8 @@ fn probe_stage(
         shear_modulus_uniform_strain: result.uniform_strain.shear,
         bulk_modulus_theory: k_theory,
         shear_modulus_theory: g_theory,
+        bulk_modulus_theory_solved: solved.map(|s| s.0),
+        shear_modulus_theory_solved: solved.map(|s| s.1),
         theory: theory.into(),
         theory_inputs,
         affine_vs_uniform_strain: consistency,

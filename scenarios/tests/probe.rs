@@ -81,6 +81,12 @@ fn affine_moduli_equal_the_uniform_strain_sum_and_relaxation_lowers_them() {
     assert!(m[1].affine_vs_uniform_strain < 1e-6, "{}", m[1].affine_vs_uniform_strain);
     assert_eq!((m[0].theory.as_str(), m[1].theory.as_str()), ("digby_walton", "contact_cement"));
     assert_eq!((m[0].cement_fraction, m[1].cement_fraction), (0.0, 0.1));
+    // the closed form with solved S_n, S_t: only for the cemented state, and within the fits'
+    // accuracy of the fitted form (a few percent for K; the S_t fit is further off)
+    assert_eq!((m[0].bulk_modulus_theory_solved, m[0].shear_modulus_theory_solved), (None, None));
+    let (k_solved, g_solved) = (m[1].bulk_modulus_theory_solved.unwrap(), m[1].shear_modulus_theory_solved.unwrap());
+    assert!((k_solved / m[1].bulk_modulus_theory - 1.0).abs() < 0.1, "K solved {k_solved:e}");
+    assert!(g_solved > 0.0 && g_solved.is_finite());
     // cement stiffens the pack several times over (Fig. 7)
     assert!(m[1].bulk_modulus.unwrap() > 3.0 * m[0].bulk_modulus.unwrap());
 }
