@@ -31,12 +31,7 @@ pub fn hertz_mindlin_pack(grain: &Elastic, coordination: f64, porosity: f64, pre
 /// `K = C(1−φ) M_c S_n / 6`, `G = 3K/5 + 3C(1−φ) G_c S_t / 20`, `M_c = K_c + 4G_c/3`, with the
 /// fitted `S_n`, `S_t` of [`dny94_fits`] (valid for `0.1 ≤ Λ ≤ 1`). Returns `(K, G)`, Pa.
 pub fn contact_cement(grain: &Elastic, cement: &Elastic, coordination: f64, porosity: f64, alpha: f64) -> (f64, f64) {
-    let (sn, st) = dny94_fits(grain, cement, alpha);
-    let (gc, nuc) = (cement.shear_modulus, cement.poisson);
-    let mc = 2.0 * gc * (1.0 - nuc) / (1.0 - 2.0 * nuc);
-    let n = coordination * (1.0 - porosity);
-    let k = n * mc * sn / 6.0;
-    (k, 0.6 * k + 3.0 * n * gc * st / 20.0)
+    contact_cement_from_factors(cement, coordination, porosity, &[dny94_fits(grain, cement, alpha)])
 }
 
 /// [`contact_cement`] for a network whose contacts have different cement radii `alphas`
