@@ -232,13 +232,7 @@ fn plot_compare(compare: &Value, out: &Path) -> anyhow::Result<()> {
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
             chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, c.filled())))?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 15))
-            .draw()?;
+        crate::plot::draw_legend(&mut chart, SeriesLabelPosition::LowerLeft, 15.0)?;
         let (left, right) = bottom.split_horizontally(500);
         let crushed_max =
             scenes.iter().flat_map(|s| series(s, "crushed_fraction")).map(|p| p.1 * 100.0).fold(1.0, f64::max) * 1.15;
@@ -293,20 +287,8 @@ fn plot_compare(compare: &Value, out: &Path) -> anyhow::Result<()> {
                 bonds_chart.draw_series(broken.iter().map(|&p| Circle::new(p, 3, c.filled())))?;
             }
         }
-        crushed_chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .draw()?;
-        bonds_chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .draw()?;
+        crate::plot::draw_legend(&mut crushed_chart, SeriesLabelPosition::UpperLeft, 14.0)?;
+        crate::plot::draw_legend(&mut bonds_chart, SeriesLabelPosition::LowerRight, 14.0)?;
         root.present()?;
         Ok(())
     })

@@ -248,13 +248,7 @@ pub fn plot_compaction(
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
             chart.draw_secondary_series(pts.iter().map(|&p| TriangleMarker::new(p, 5, color.filled())))?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 15))
-            .draw()?;
+        draw_legend(&mut chart, SeriesLabelPosition::LowerLeft, 15.0)?;
         if damage {
             let mut lower = ChartBuilder::on(&bottom)
                 .margin(15)
@@ -281,17 +275,27 @@ pub fn plot_compaction(
                 .label(format!("bonds broken (of {formed} formed)"))
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], red.stroke_width(2)));
             lower.draw_series(pts.iter().map(|&p| Circle::new(p, 4, red.filled())))?;
-            lower
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperLeft)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 15))
-                .draw()?;
+            draw_legend(&mut lower, SeriesLabelPosition::UpperLeft, 15.0)?;
         }
         root.present()?;
         Ok(())
     })
+}
+
+/// A chart's legend box, as every figure draws it: translucent white, black border, sans-serif
+/// labels of `size` px, at `position`.
+pub(crate) fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+    size: f64,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", size))
+        .draw()
 }
 
 /// `(Vp, Vs)` of the contact-cement theory with solved `S_n`, `S_t`, where there is one.
@@ -431,13 +435,7 @@ pub fn plot_moduli(records: &[scenarios::runner::ModuliRecord], title: &str, out
                 }
             }
             // the moduli rise with cement (and pressure): the lower right is free for the legend
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::LowerRight)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 14))
-                .draw()?;
+            draw_legend(&mut chart, SeriesLabelPosition::LowerRight, 14.0)?;
         }
         root.present()?;
         Ok(())
