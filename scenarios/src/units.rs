@@ -32,18 +32,62 @@ impl Dimension {
         }
     }
 
-    fn suffixes(&self) -> &'static [(&'static str, f64)] {
+    /// The suffixes and their scale to SI (longest match first where one ends another).
+    fn suffixes(&self) -> &'static [(&'static str, Scale)] {
+        use Scale::{Decimal, Factor};
         match self {
-            Dimension::Pressure => &[("GPa", 1e9), ("MPa", 1e6), ("kPa", 1e3), ("Pa", 1.0)],
-            Dimension::Length => {
-                &[("km", 1e3), ("mm", 1e-3), ("cm", 1e-2), ("um", 1e-6), ("µm", 1e-6), ("nm", 1e-9), ("m", 1.0)]
+            Dimension::Pressure => &[("GPa", Decimal(9)), ("MPa", Decimal(6)), ("kPa", Decimal(3)), ("Pa", Decimal(0))],
+            Dimension::Length => &[
+                ("km", Decimal(3)),
+                ("mm", Decimal(-3)),
+                ("cm", Decimal(-2)),
+                ("um", Decimal(-6)),
+                ("µm", Decimal(-6)),
+                ("nm", Decimal(-9)),
+                ("m", Decimal(0)),
+            ],
+            Dimension::Density => {
+                &[("g/cm3", Decimal(3)), ("g/cm³", Decimal(3)), ("kg/m3", Decimal(0)), ("kg/m³", Decimal(0))]
             }
-            Dimension::Density => &[("g/cm3", 1e3), ("g/cm³", 1e3), ("kg/m3", 1.0), ("kg/m³", 1.0)],
-            Dimension::Rate => &[("1/s", 1.0), ("/s", 1.0)],
-            Dimension::Angle => {
-                &[("deg", std::f64::consts::PI / 180.0), ("°", std::f64::consts::PI / 180.0), ("rad", 1.0)]
-            }
+            Dimension::Rate => &[("1/s", Decimal(0)), ("/s", Decimal(0))],
+            Dimension::Angle => &[
+                ("deg", Factor(std::f64::consts::PI / 180.0)),
+                ("°", Factor(std::f64::consts::PI / 180.0)),
+                ("rad", Decimal(0)),
+            ],
             Dimension::Dimensionless => &[],
+        }
+    }
+}
+
+/// How a unit suffix scales its number to SI.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Scale {
+    /// a power of ten: the decimal exponent is shifted, so the SI value is the double nearest
+    /// the decimal the user wrote (`0.07mm` is 7e-5 m exactly as `7e-5` reads, not
+    /// `0.07 × 1e-3 = 7.000000000000001e-5`)
+    Decimal(i32),
+    /// any other factor (degrees to radians): one rounded multiplication
+    Factor(f64),
+}
+
+impl Scale {
+    /// `number` (the text before the suffix, already known to parse as `value`) in SI.
+    fn apply(self, number: &str, value: f64) -> f64 {
+        match self {
+            Scale::Factor(f) => value * f,
+            Scale::Decimal(0) => value,
+            Scale::Decimal(shift) => {
+                let (mantissa, exponent) = match number.find(['e', 'E']) {
+                    Some(at) => (&number[..at], number[at + 1..].parse::<i32>().ok()),
+                    None => (number, Some(0)),
+                };
+                // inf, NaN or an exponent out of i32: the plain product (validation rejects them)
+                exponent
+                    .and_then(|e| e.checked_add(shift))
+                    .and_then(|e| format!("{mantissa}e{e}").parse::<f64>().ok())
+                    .unwrap_or(value * 10f64.powi(shift))
+            }
         }
     }
 }
@@ -67,14 +111,11 @@ impl fmt::Display for UnitError {
 /// Parse `text` as a quantity of `dim`; a bare number is taken as SI.
 pub fn parse_quantity(text: &str, dim: Dimension) -> Result<Quantity, UnitError> {
     let t = text.trim();
-    for (suffix, factor) in dim.suffixes() {
+    for (suffix, scale) in dim.suffixes() {
         if let Some(number) = t.strip_suffix(suffix) {
             let n = number.trim();
             if let Ok(v) = n.parse::<f64>() {
-                // divide by the exact reciprocal for sub-unit prefixes: 0.0105mm → 1.05e-5 m
-                let inv = 1.0 / factor;
-                let decimal = *factor < 1.0 && (inv - inv.round()).abs() < 1e-9 * inv;
-                let si = if decimal { v / inv.round() } else { v * factor };
+                let si = scale.apply(n, v);
                 return Ok(Quantity { si, note: format!("{t} = {si:e} {}", dim.si_unit()) });
             }
         }
@@ -214,5 +255,45 @@ mod tests {
         assert!(parse_quantity("1.5e-4", Dimension::Length).unwrap().note.contains("SI"));
         assert!(parse_quantity("abc", Dimension::Pressure).is_err());
         assert!(parse_quantity("3 furlongs", Dimension::Length).is_err());
+    }
+
+    /// A decimal with a power-of-ten unit converts to the double nearest the decimal in SI —
+    /// the value the same number written in SI reads as — where a rounded product or
+    /// quotient can be an ulp off (0.07 × 1e-3 = 7.000000000000001e-5).
+    #[test]
+    fn a_decimal_with_a_power_of_ten_unit_is_the_nearest_double_to_its_si_value() {
+        let cases = [
+            ("0.07mm", "7e-5", Dimension::Length),
+            ("0.0105mm", "1.05e-5", Dimension::Length),
+            ("1.5e-1mm", "1.5e-4", Dimension::Length),
+            ("2.5E+2 um", "2.5e-4", Dimension::Length),
+            ("0.3 nm", "3e-10", Dimension::Length),
+            ("26.2GPa", "26.2e9", Dimension::Pressure),
+            ("0.1 kPa", "100", Dimension::Pressure),
+            ("2.5 g/cm3", "2500", Dimension::Density),
+            ("-0.07mm", "-7e-5", Dimension::Length),
+        ];
+        for (text, si, dim) in cases {
+            assert_eq!(parse_quantity(text, dim).unwrap().si, si.parse::<f64>().unwrap(), "{text}");
+        }
+        // the old rounded quotient was an ulp off on the first case: the test can fail
+        assert_ne!(0.07 / 1000.0, 7e-5);
+        // many decimals: mantissas 0.001 … 9.999 with every prefix
+        for m in 1..10_000u32 {
+            let mantissa = format!("{}.{:03}", m / 1000, m % 1000);
+            for (suffix, e) in [("mm", -3), ("um", -6), ("nm", -9), ("GPa", 9), ("MPa", 6), ("kPa", 3)] {
+                let dim = if suffix.ends_with("Pa") { Dimension::Pressure } else { Dimension::Length };
+                let expected: f64 = format!("{mantissa}e{e}").parse().unwrap();
+                assert_eq!(
+                    parse_quantity(&format!("{mantissa}{suffix}"), dim).unwrap().si,
+                    expected,
+                    "{mantissa}{suffix}"
+                );
+            }
+        }
+        // not finite: the plain value, for the validation to reject
+        assert!(parse_quantity("inf mm", Dimension::Length).unwrap().si.is_infinite());
+        assert!(parse_quantity("NaN mm", Dimension::Length).unwrap().si.is_nan());
+        assert_eq!(parse_quantity("30deg", Dimension::Angle).unwrap().si, 30.0 * std::f64::consts::PI / 180.0);
     }
 }
