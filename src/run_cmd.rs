@@ -158,6 +158,12 @@ pub struct LoadedScene {
 
 /// A scene file, or a shipped scene by name (`hydrostatic-uncemented`); exit 2 if neither.
 pub fn load_scene(arg: &str) -> anyhow::Result<LoadedScene> {
+    load_scene_noting(arg, true)
+}
+
+/// [`load_scene`], printing the unit notes only when `print_notes` (the runs that `compare` and
+/// `tradeoff` make have had their scene's notes printed once already).
+fn load_scene_noting(arg: &str, print_notes: bool) -> anyhow::Result<LoadedScene> {
     let path = Path::new(arg);
     let (name, text, base) = if path.is_file() {
         let text = std::fs::read_to_string(path)
@@ -179,7 +185,7 @@ pub fn load_scene(arg: &str) -> anyhow::Result<LoadedScene> {
     let mut notes = scenarios::units::take_notes();
     let mut seen = std::collections::HashSet::new();
     notes.retain(|n| seen.insert(n.clone()));
-    if !notes.is_empty() {
+    if print_notes && !notes.is_empty() {
         eprintln!("{}: units read as {}", name, notes.join(", "));
     }
     Ok(LoadedScene { name, text, scene })
@@ -264,7 +270,8 @@ fn crushing_report(scene: &scenarios::Scene, summary: &runner::RunSummary) -> se
 }
 
 pub fn run(a: RunArgs) -> anyhow::Result<()> {
-    let loaded = load_scene(a.scene)?;
+    // a labelled run is one of several (compare, tradeoff), whose command printed the notes
+    let loaded = load_scene_noting(a.scene, a.label.is_none())?;
     let scene = &loaded.scene;
     if a.particles.is_some_and(|n| n < 2) {
         return Err(InputError("--particles: need at least 2".into()).into());

@@ -1,6 +1,7 @@
 //! `cemdem tradeoff SCENE --out DIR`: every setting runs, the JSON has the reference and a row
 //! per setting with its time and errors, the Markdown and the Pareto plot are written; the
-//! reference has zero error against itself; a scene without `--out` exits 2.
+//! reference has zero error against itself; the unit notes are printed once; a scene without
+//! `--out` exits 2.
 
 mod common;
 use common::{cemdem, root, tmpdir, GLASS};
@@ -51,7 +52,10 @@ fn a_scene_tradeoff_writes_every_setting_with_its_time_and_errors() {
         .args(["--threads", "2", "--quiet"])
         .output()
         .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    // the scene's unit conversions are reported once, not again for each of its runs
+    assert_eq!(err.matches("units read as").count(), 1, "{err}");
     let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("tradeoff.json")).unwrap()).unwrap();
     let rows = doc["rows"].as_array().unwrap();
     let names: Vec<&str> = rows.iter().map(|r| r["setting"]["name"].as_str().unwrap()).collect();

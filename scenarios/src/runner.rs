@@ -13,7 +13,7 @@
 //! ends when its axis has strained by `strain`.
 
 use crate::checkpoint::{self, Checkpoint};
-use crate::scene::{RandomPack, Scene, SceneError};
+use crate::scene::{RandomPack, Scene, SceneError, TimeSpec};
 use crate::stage::{Hold, Lateral, Stage};
 use engine::contact::HertzMindlin;
 use engine::measures::StateMeasures;
@@ -1132,7 +1132,8 @@ fn run_stage(
                 }
                 return Ok(finish_stage(state, stage, number, ufr_limit, false, observer));
             }
-            return Err(not_equilibrated(number, stage, max_steps, &m, band, error));
+            let limits = EquilibriumLimits { band, unbalanced_force: ufr_limit, safety: scene.time.safety };
+            return Err(not_equilibrated(number, stage, max_steps, &m, &limits, error));
         }
         if let Some(every) = ctx.options.checkpoint_every {
             if state.sim.step_count >= state.last_checkpoint_step + every {
@@ -1182,18 +1183,54 @@ fn crush_check(state: &mut RunState, ctx: &Context, observer: &mut dyn Observer)
     Ok(true)
 }
 
-fn not_equilibrated(number: usize, stage: &Stage, steps: u64, m: &StateMeasures, band: f64, error: f64) -> RunError {
+/// What a stage's equilibrium was judged against, for the diagnosis of one that never got there.
+struct EquilibriumLimits {
+    /// relative stress tolerance
+    band: f64,
+    /// unbalanced-force ratio limit
+    unbalanced_force: f64,
+    /// the scene's time-step safety factor (`time.safety`)
+    safety: f64,
+}
+
+/// Above this multiple of its limit, an unbalanced-force ratio at the end of a stage means the
+/// pack never came to rest (rather than settling slowly).
+const NEVER_AT_REST: f64 = 10.0;
+
+/// The largest `time.safety` at which damped compactions were measured to settle (README,
+/// "time step": bisected on a 300-grain compaction, 0.25 settles and 0.28 does not).
+const MEASURED_STABLE_SAFETY: f64 = 0.25;
+
+fn not_equilibrated(
+    number: usize,
+    stage: &Stage,
+    steps: u64,
+    m: &StateMeasures,
+    limits: &EquilibriumLimits,
+    error: f64,
+) -> RunError {
     let target = match stage.target_pressure() {
         Some(p) => format!("{p:e} Pa"),
         None => stage.kind().to_string(),
     };
+    let default_safety = TimeSpec::default().safety;
+    let restless = m.unbalanced_force_ratio >= NEVER_AT_REST * limits.unbalanced_force;
     let advice = if m.coordination < 1.0 {
         format!(
             "the pack is a gas at this pressure (no load-bearing contact network: coordination {:.2}); a target this low may be a unit slip (pressures are Pa: 100 MPa is 100e6 or \"100 MPa\"), or start from a denser pack",
             m.coordination
         )
-    } else if error > band {
-        format!("the stress is {:.2}% from its target (band {:.2}%); raise max_steps (loading.max_steps_per_stage) or loading.servo_gain", 100.0 * error, 100.0 * band)
+    } else if restless && limits.safety > default_safety {
+        format!(
+            "the pack never came to rest (unbalanced-force ratio {:.2}, limit {:.2}) with a time step larger than the default: time.safety = {} (default {default_safety}; damped compactions were measured to settle only up to ≈ {MEASURED_STABLE_SAFETY}) — the step is likely past the stable range: lower time.safety",
+            m.unbalanced_force_ratio, limits.unbalanced_force, limits.safety
+        )
+    } else if error > limits.band {
+        format!(
+            "the stress is {:.2}% from its target (band {:.2}%); raise max_steps (loading.max_steps_per_stage) or loading.servo_gain",
+            100.0 * error,
+            100.0 * limits.band
+        )
     } else {
         "the stress is on target but the pack keeps moving: raise max_steps (loading.max_steps_per_stage) or loosen loading.unbalanced_force".into()
     };
@@ -1240,4 +1277,34 @@ fn finish_stage(
 /// Read a checkpoint file (for `--restart`).
 pub fn read_checkpoint(path: &Path) -> Result<Checkpoint, checkpoint::CheckpointError> {
     checkpoint::read(path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn advice_for(ufr: f64, coordination: f64, safety: f64, error: f64) -> String {
+        let m = StateMeasures { unbalanced_force_ratio: ufr, coordination, pressure: 1e7, ..Default::default() };
+        let limits = EquilibriumLimits { band: 0.01, unbalanced_force: 0.01, safety };
+        not_equilibrated(4, &Stage::hydrostatic(1e7), 2_000_000, &m, &limits, error).to_string()
+    }
+
+    /// A stage that never equilibrates is diagnosed by what its last state shows: a pack that
+    /// never came to rest with a time step above the default points at `time.safety` (the
+    /// tradeoff's 2× setting, 0.3, ended at a ratio of 0.9999 and was told to raise the servo
+    /// gain); at the default step the servo and the step budget; no network, a unit slip.
+    #[test]
+    fn a_stage_that_never_settles_is_diagnosed_by_its_last_state() {
+        let restless_large_step = advice_for(0.9999, 6.5, 0.3, 0.031);
+        assert!(restless_large_step.contains("lower time.safety"), "{restless_large_step}");
+        assert!(restless_large_step.contains("time.safety = 0.3 (default 0.15"), "{restless_large_step}");
+        let restless_default_step = advice_for(0.9999, 6.5, 0.15, 0.031);
+        assert!(!restless_default_step.contains("time.safety"), "{restless_default_step}");
+        assert!(restless_default_step.contains("loading.servo_gain"), "{restless_default_step}");
+        // settling, only slowly: not the time step
+        let slow = advice_for(0.05, 6.5, 0.3, 0.0);
+        assert!(slow.contains("keeps moving") && !slow.contains("time.safety"), "{slow}");
+        let gas = advice_for(0.9999, 0.2, 0.3, 0.5);
+        assert!(gas.contains("gas"), "{gas}");
+    }
 }
