@@ -43,6 +43,10 @@ impl Default for BenchPhysics {
     }
 }
 
+/// Time to solve one bond's four modes at `exact` fidelity on one thread, s (`cemdem tradeoff
+/// contact-laws`, README "Speed / accuracy": 23.16 ms): for the note that announces the wait.
+const EXACT_SECONDS_PER_BOND: f64 = 0.023;
+
 /// `--bonds`: cement every contact of the pack at step 0 with the shipped scene's epoxy on 10%
 /// of the pore volume (its distribution rule; the gaps its bridges span too, unless `gaps` is
 /// `None`), at `fidelity`.
@@ -110,6 +114,16 @@ pub fn run(
         let mut sim = Simulation::new(&pack, b.density, law, b.time_step, b.skin);
         sim.check_cell_width().map_err(|e| InputError(format!("--pack: {e}")))?;
         let p0 = sim.pressure();
+        if bonds && fidelity == Fidelity::Exact {
+            // the slowest level, paid once per bond: say what to expect before it starts
+            let contacts = sim.measures().contacts;
+            let minutes = contacts as f64 * EXACT_SECONDS_PER_BOND / threads as f64 / 60.0;
+            eprintln!(
+                "note: --fidelity exact solves the contact laws of every bond at formation (≈ {:.0} ms a bond on one thread, README \"Speed / accuracy\"): {contacts} contacts to cement{}, at least ≈ {minutes:.1} min on {threads} thread(s) before the first step; the default, table, takes ≈ 4 µs a bond",
+                1e3 * EXACT_SECONDS_PER_BOND,
+                if gaps == GapBonds::None { "" } else { " and the gaps the cement bridges" },
+            );
+        }
         let cemented = if bonds { Some(cement_bench_pack(&mut sim, &b, fidelity, gaps)?) } else { None };
         let t = Instant::now();
         // the last step keeps its pair forces for the final pressure (like LIGGGHTS' thermo)

@@ -258,6 +258,29 @@ fn bench_with_bonds_reports_its_bonds() {
     }
 }
 
+/// `bench --bonds --fidelity exact` solves every bond's integral equations before the first
+/// step (minutes on the kit's packs): it says so, with the contacts it will cement and a lower
+/// bound on the wait, before it starts (the test stops it there).
+#[test]
+fn an_exact_bench_announces_its_formation_cost_before_it_starts() {
+    use std::io::BufRead;
+    let pack = root().join("../shared/bench/packs/pack_10000.txt");
+    let mut child = cemdem()
+        .args(["bench", "--pack"])
+        .arg(&pack)
+        .args(["--steps", "5", "--threads", "2", "--json", "--bonds", "--fidelity", "exact"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stderr = std::io::BufReader::new(child.stderr.take().unwrap());
+    let note = stderr.lines().map_while(Result::ok).find(|l| l.contains("--fidelity exact"));
+    child.kill().ok();
+    child.wait().ok();
+    let note = note.expect("no note before the exact formation");
+    assert!(note.contains("contacts to cement") && note.contains("min on 2 thread(s)"), "{note}");
+}
+
 #[test]
 fn bad_scenes_exit_2_naming_the_key() {
     let dir = tmpdir("badscene");
