@@ -1222,7 +1222,7 @@ fn not_equilibrated(
         )
     } else if restless && limits.safety > default_safety {
         format!(
-            "the pack never came to rest (unbalanced-force ratio {:.2}, limit {:.2}) with a time step larger than the default: time.safety = {} (default {default_safety}; damped compactions were measured to settle only up to ≈ {MEASURED_STABLE_SAFETY}) — the step is likely past the stable range: lower time.safety",
+            "the pack never came to rest (unbalanced-force ratio {:.2}, limit {:.2}) with a time step larger than the default: time.safety = {} (default {default_safety}; damped compactions were measured to settle only up to ≈ {MEASURED_STABLE_SAFETY}) — the step may be past this pack's stable range: lower time.safety",
             m.unbalanced_force_ratio, limits.unbalanced_force, limits.safety
         )
     } else if error > limits.band {
