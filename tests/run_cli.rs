@@ -274,10 +274,17 @@ fn an_exact_bench_announces_its_formation_cost_before_it_starts() {
         .spawn()
         .unwrap();
     let stderr = std::io::BufReader::new(child.stderr.take().unwrap());
-    let note = stderr.lines().map_while(Result::ok).find(|l| l.contains("--fidelity exact"));
+    // read on a thread, so that a missing note fails within a minute instead of waiting out
+    // the whole exact formation (≈ 10 min on this pack)
+    let (send, receive) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let note = stderr.lines().map_while(Result::ok).find(|l| l.contains("--fidelity exact"));
+        send.send(note).ok();
+    });
+    let note = receive.recv_timeout(std::time::Duration::from_secs(60)).ok().flatten();
     child.kill().ok();
     child.wait().ok();
-    let note = note.expect("no note before the exact formation");
+    let note = note.expect("no note within 60 s, before the exact formation");
     assert!(note.contains("contacts to cement") && note.contains("min on 2 thread(s)"), "{note}");
 }
 
