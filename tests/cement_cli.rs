@@ -118,7 +118,7 @@ fn a_cemented_run_is_bit_identical_across_threads_and_a_restart() {
     assert!(b["max_normal_stiffness"].as_f64().unwrap() > 1e5);
     assert!(m["bond_event_count"].as_u64().unwrap() > 0);
     let e = &m["bond_events"][0];
-    for k in ["time", "step", "ids", "location", "failure", "stress_ratio"] {
+    for k in ["time", "step", "ids", "location", "failure_mode", "stress_ratio"] {
         assert!(!e[k].is_null(), "/bond_events lacks {k}: {e}");
     }
     std::fs::remove_dir_all(&dir).ok();

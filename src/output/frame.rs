@@ -137,7 +137,12 @@ pub struct BondEventMessage {
     pub ids: [u64; 2],
     /// `center`, `contact_edge`, `cement_edge`, `interior`, `bond` or `grain_crushed`
     pub location: String,
-    /// `tension`, `compression`, `shear`, `combined`, or `grain_crushed`
+    /// the failure mode: `tension`, `compression`, `shear`, `combined`, or `grain_crushed`
+    #[serde(default)]
+    pub failure_mode: String,
+    /// the same as `failure_mode`, under the name earlier recordings used (written for
+    /// readers of those; a recording that has only one of the two is read either way)
+    #[serde(default)]
     pub failure: String,
     /// the cement's stress ratio when it yielded (≥ 1; 0 for a crushed grain)
     #[serde(deserialize_with = "nullable::scalar")]
@@ -159,9 +164,20 @@ impl BondEventMessage {
             time: e.time,
             ids: e.ids,
             location: e.location_name().into(),
+            failure_mode: failure.clone(),
             failure,
             stress_ratio,
         }
+    }
+
+    /// Fill whichever of `failure_mode` and `failure` a recording left out from the other.
+    pub fn with_both_failure_names(mut self) -> Self {
+        if self.failure_mode.is_empty() {
+            self.failure_mode = self.failure.clone();
+        } else if self.failure.is_empty() {
+            self.failure = self.failure_mode.clone();
+        }
+        self
     }
 }
 
@@ -448,6 +464,30 @@ pub struct ContactGeometry {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A bond event is written with its failure mode under both names, and a recording that
+    /// has only one of them (earlier recordings: `failure`) reads back with both.
+    #[test]
+    fn a_bond_event_carries_its_failure_mode_under_both_names() {
+        let written = BondEventMessage {
+            step: 7,
+            time: 1e-6,
+            ids: [3, 9],
+            location: "center".into(),
+            failure_mode: "tension".into(),
+            failure: "tension".into(),
+            stress_ratio: 1.01,
+        };
+        let json = serde_json::to_value(&written).unwrap();
+        assert_eq!(json["failure_mode"], "tension");
+        assert_eq!(json["failure"], "tension");
+        for only in ["failure", "failure_mode"] {
+            let mut old = json.clone();
+            old.as_object_mut().unwrap().remove(if only == "failure" { "failure_mode" } else { "failure" });
+            let read: BondEventMessage = serde_json::from_value(old).unwrap();
+            assert_eq!(read.with_both_failure_names(), written, "a recording with only `{only}`");
+        }
+    }
 
     /// A grain squeezed by six equal contacts: p = 6 F ℓ / (3 · 4πR³/3).
     #[test]

@@ -63,7 +63,8 @@ const BOND_EVENT_SCHEMA: &str = r#"{"title":"cemdem.BondEvent","type":"object","
 "step":{"type":"integer"},"time":{"type":"number","description":"s"},
 "ids":{"type":"array","items":{"type":"integer"}},
 "location":{"type":"string","description":"center, contact_edge, cement_edge, interior, bond or grain_crushed"},
-"failure":{"type":"string","description":"tension, compression, shear, combined or grain_crushed"},
+"failure_mode":{"type":"string","description":"tension, compression, shear, combined or grain_crushed"},
+"failure":{"type":"string","description":"the same as failure_mode (the name earlier recordings used)"},
 "stress_ratio":{"type":"number"}}}"#;
 
 const SCALAR_SCHEMA: &str = r#"{"title":"cemdem.Scalars","type":"object","properties":{

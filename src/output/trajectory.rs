@@ -189,7 +189,10 @@ fn decode_frames(
                     f.bonds = Some(bonds);
                 }
             }
-            "/bond_events" => info.bond_events.push(serde_json::from_slice(&m.data).with_context(what)?),
+            "/bond_events" => {
+                let event: BondEventMessage = serde_json::from_slice(&m.data).with_context(what)?;
+                info.bond_events.push(event.with_both_failure_names());
+            }
             "/stages" => {
                 let report: serde_json::Value = serde_json::from_slice(&m.data).with_context(what)?;
                 // the stage's last frame comes right before its report, with the same step
