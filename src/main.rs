@@ -21,6 +21,11 @@ use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+/// Large arrays (grains, pairs, bonds) on 2 MiB pages where the kernel offers them: fewer
+/// translation misses in the pair and bond loops ([`engine::huge_pages`]).
+#[global_allocator]
+static ALLOCATOR: engine::huge_pages::HugePages = engine::huge_pages::HugePages;
+
 /// Bad user input: reported without a backtrace, exit code 2.
 #[derive(Debug)]
 pub struct InputError(pub String);

@@ -25,6 +25,7 @@ pub mod cell;
 pub mod cementation;
 pub mod contact;
 pub mod crushing;
+pub mod huge_pages;
 pub mod measures;
 pub mod neighbor;
 pub mod observer;
