@@ -3,11 +3,11 @@
 //! The pair and bond loops read and write their partner grains' arrays (position, velocity,
 //! spin, radius, force, torque) at scattered indices while the bond streams pass through the
 //! caches: with 4 KiB pages a 50 000-grain pack's grain arrays span ≈ 1 800 pages and the
-//! translation misses cost more than the arithmetic (measured on the bonded bench: ≈ +25%
-//! particle-steps per second with huge pages, README "Cost"). Linux gives huge pages to a
-//! mapping only where it asks for them (`madvise(MADV_HUGEPAGE)`, the kernel's default
-//! `transparent_hugepage = madvise` mode) and only over whole, aligned 2 MiB ranges, which
-//! `malloc` does not provide; this allocator does.
+//! translation misses stall the partners' loads (measured once on the bonded bench: +8% at 1
+//! thread, +15% at 2 with this allocator; the uncemented bench unchanged; README "Cost").
+//! Linux gives huge pages to a mapping only where it asks for them (`madvise(MADV_HUGEPAGE)`,
+//! the kernel's default `transparent_hugepage = madvise` mode) and only over whole, aligned
+//! 2 MiB ranges, which `malloc` does not provide; this allocator does.
 //!
 //! Allocations of at least [`THRESHOLD`] bytes are mapped directly (`mmap`), 2 MiB aligned,
 //! their length rounded up to a multiple of 2 MiB, and advised as huge; smaller ones go to the
