@@ -22,8 +22,9 @@ use std::alloc::{GlobalAlloc, Layout, System};
 
 /// Huge page size, bytes.
 pub const HUGE_PAGE: usize = 2 << 20;
-/// Allocations from this size on get huge pages, bytes (half a huge page: the rounding wastes
-/// at most the other half of untouched address space on the smallest).
+/// Allocations from this size on get huge pages, bytes (half a huge page: once touched, a huge
+/// page is backed whole, so the rounding at most doubles the memory of the smallest such
+/// array — 1 MiB in one 2 MiB page — and adds less than 2 MiB to any larger one).
 pub const THRESHOLD: usize = 1 << 20;
 
 /// The allocator (see the module documentation).
