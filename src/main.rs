@@ -111,7 +111,8 @@ enum Command {
         #[arg(long, value_delimiter = ',', default_values_t = [1usize, 2])]
         resolutions: Vec<usize>,
     },
-    /// Run a scene: writes DIR/summary.json, DIR/trajectory.mcap, DIR/checkpoint.ckpt and the figure.
+    /// Run a scene: writes DIR/summary.json, DIR/trajectory.mcap, DIR/checkpoint.ckpt and the figure
+    /// (a run that stops, exit 1: DIR/partial_summary.json instead of summary.json).
     #[command(
         after_help = "Examples:\n  cemdem run scenarios/hydrostatic-uncemented.toml --out out/hydro --particles 1000 --threads 2\n  \
 cemdem run hydrostatic-uncemented --out out/hydro          # a shipped scene, by name\n  \

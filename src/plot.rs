@@ -145,16 +145,23 @@ pub fn run_contact_plot(args: &ContactArgs, mode: &str, family: &[f64], out: &Pa
     Ok(())
 }
 
-/// `cemdem figure DIR`: the key figure of a finished run, from its `summary.json`.
+/// `cemdem figure DIR`: the key figure of a finished run, from its `summary.json`; of a
+/// stopped run, from its `partial_summary.json` (the stages it finished; the title says where
+/// it stopped).
 pub fn redraw_run_figure(dir: &Path) -> anyhow::Result<()> {
-    let path = dir.join("summary.json");
+    let finished = dir.join("summary.json");
+    let partial = dir.join(crate::run_cmd::PARTIAL_SUMMARY_FILE);
+    let path = if !finished.exists() && partial.exists() { partial } else { finished };
     let text = std::fs::read(&path).map_err(|e| InputError(format!("cannot read {}: {e}", path.display())))?;
     let doc: serde_json::Value = serde_json::from_slice(&text)
         .map_err(|e| InputError(format!("{}: not a run summary ({e})", path.display())))?;
     let curve: Vec<scenarios::CurvePoint> = serde_json::from_value(doc["curve"].clone())
         .map_err(|e| InputError(format!("{}: its curve is unreadable ({e})", path.display())))?;
     let name = doc["scene_si"]["scene"]["name"].as_str().unwrap_or("run");
-    let title = format!("{name} ({} particles, seed {})", doc["particles"], doc["seed"]);
+    let mut title = format!("{name} ({} particles, seed {})", doc["particles"], doc["seed"]);
+    if let Some(stage) = doc["stopped"]["stage"].as_u64() {
+        title.push_str(&format!(", stopped in stage {stage}"));
+    }
     let out = dir.join("porosity_vs_pressure.png");
     plot_compaction(&curve, doc["initial_porosity"].as_f64().unwrap_or(f64::NAN), &title, &out)?;
     eprintln!("wrote {}", out.display());

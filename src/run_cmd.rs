@@ -5,7 +5,8 @@
 //!
 //! Order of the outputs: the summary is written first once the run ends, then the figure, then
 //! the viewer stream is flushed (with a timeout): an optional output that fails never takes
-//! the results with it.
+//! the results with it. A run that stops (exit 1) writes `DIR/partial_summary.json` (the
+//! stages it finished, and why it stopped) instead of `summary.json`.
 
 use crate::output::frame::{BondEventMessage, Frame};
 use crate::output::mcap_sink::McapSink;
@@ -229,6 +230,66 @@ fn check_output_files(files: &[PathBuf]) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Where a stopped run puts the summary of the stages it completed (`summary.json` is written
+/// by a finished run only, so that its presence means the run finished).
+pub const PARTIAL_SUMMARY_FILE: &str = "partial_summary.json";
+
+/// The moduli figure of a run with probe stages.
+const MODULI_FIGURE: &str = "moduli_vs_cement.png";
+
+/// What `summary.json` records besides the runner's summary.
+struct SummaryContext<'a> {
+    loaded: &'a LoadedScene,
+    effective: &'a Scene,
+    threads: usize,
+    wall_seconds: f64,
+    output_seconds: f64,
+    restarted_from: Option<&'a str>,
+}
+
+/// `summary.json`'s document (and a stopped run's `partial_summary.json`'s, less its
+/// `"status"` and `"stopped"`).
+fn summary_doc(c: &SummaryContext, summary: &runner::RunSummary) -> serde_json::Value {
+    let blocks = summary.schedule_blocks;
+    json!({
+        "version": env!("CARGO_PKG_VERSION"),
+        "scene_file": c.loaded.name,
+        "scene": toml::from_str::<toml::Value>(&c.loaded.text).ok(),
+        "scene_si": c.effective.canonical_json(),
+        "seed": summary.seed,
+        "threads": c.threads,
+        "parallelism": {
+            "threads_requested": c.threads,
+            "schedule_blocks": blocks,
+            "threads_used_by_pair_loop": c.threads.min(blocks),
+        },
+        "particles": summary.particles,
+        "time_step": summary.time_step,
+        "initial_porosity": summary.initial_porosity,
+        "total_steps": summary.total_steps,
+        "wall_seconds": c.wall_seconds,
+        "restarted_from": c.restarted_from.map(|p| json!({"checkpoint": p, "step": summary.restarted_from_step})),
+        "timers": {
+            "neighbor_seconds": summary.timers.neighbor_seconds,
+            "force_seconds": summary.timers.force_seconds,
+            "integration_seconds": summary.timers.integration_seconds,
+            "output_seconds": c.output_seconds,
+            "crushing_seconds": summary.crushing_seconds,
+            "neighbor_builds": summary.timers.neighbor_builds,
+            "steps": summary.timers.steps,
+        },
+        "stage_timers": summary.stage_timers,
+        "curve": summary.curve,
+        "bonds": summary.bonds,
+        "bond_failures": bond_failures(&summary.bond_events),
+        "cement": summary.cementation,
+        "grain_failures": grain_failures(&summary.crush_events),
+        "crushing": crushing_report(c.effective, summary),
+        "crush_events": summary.crush_events,
+        "moduli": summary.moduli,
+    })
+}
+
 /// Broken bonds by where their cement failed (the engine's events, counted).
 fn bond_failures(events: &[engine::bonds::BondEvent]) -> serde_json::Value {
     let mut counts = serde_json::Map::new();
@@ -306,7 +367,14 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     let traj = a.out.join("trajectory.mcap");
     let summary_path = a.out.join("summary.json");
     let figure = a.out.join("porosity_vs_pressure.png");
-    check_output_files(&[traj.clone(), summary_path.clone(), figure.clone(), a.out.join(runner::CHECKPOINT_FILE)])?;
+    check_output_files(&[
+        traj.clone(),
+        summary_path.clone(),
+        a.out.join(PARTIAL_SUMMARY_FILE),
+        figure.clone(),
+        a.out.join(MODULI_FIGURE),
+        a.out.join(runner::CHECKPOINT_FILE),
+    ])?;
     let seed = effective.scene.seed;
     // the viewer first: a viewer that cannot start leaves no trajectory behind
     #[cfg(feature = "viewer")]
@@ -325,6 +393,13 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     #[cfg(not(feature = "viewer"))]
     if a.rerun.is_some() {
         anyhow::bail!(crate::view_cmd::VIEWER_MISSING);
+    }
+    // this run replaces the directory's trajectory: what described an earlier run goes with it
+    // (a summary left beside a new trajectory would pass for this run's)
+    for stale in [&summary_path, &a.out.join(PARTIAL_SUMMARY_FILE), &figure, &a.out.join(MODULI_FIGURE)] {
+        if stale.is_file() {
+            std::fs::remove_file(stale).map_err(|e| anyhow::anyhow!("cannot replace {}: {e}", stale.display()))?;
+        }
     }
     let sink = McapSink::create(&traj, &loaded.text, seed)
         .map_err(|e| anyhow::anyhow!("cannot write {}: {e:#}", traj.display()))?;
@@ -364,8 +439,8 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     let wall = Instant::now();
     let restarted_from = a.restart.map(|p| p.display().to_string());
     let result = pool.install(|| match restart {
-        Some(c) => runner::resume(scene, c, &options, &mut reporter),
-        None => scenarios::run(scene, overrides, &options, &mut reporter),
+        Some(c) => runner::resume_or_stop(scene, c, &options, &mut reporter),
+        None => scenarios::run_or_stop(scene, overrides, &options, &mut reporter),
     });
     if let Progress::Bar(b) = &reporter.progress {
         b.finish_and_clear();
@@ -374,16 +449,49 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     let trajectory_result = reporter.sink.finish();
     let summary = match result {
         Ok(s) => s,
-        Err(RunError::Scene(e)) => {
-            // bad input found once the run had started (the pack, a stage's values): exit 2
-            // and leave no trajectory of it behind (nor the directory, if this run made it)
-            let _ = std::fs::remove_file(&traj);
-            if !out_existed {
-                let _ = std::fs::remove_dir(a.out);
+        Err(stop) => {
+            if let RunError::Scene(e) = &stop.error {
+                // bad input found once the run had started (the pack, a stage's values): exit
+                // 2 and leave no trajectory of it behind (nor the directory, if this run made it)
+                let _ = std::fs::remove_file(&traj);
+                if !out_existed {
+                    let _ = std::fs::remove_dir(a.out);
+                }
+                return Err(InputError(e.to_string()).into());
             }
-            return Err(InputError(e.to_string()).into());
+            // what the run had finished goes to partial_summary.json (summary.json is a
+            // finished run's alone), with where and why it stopped
+            let mut kept = vec![traj.display().to_string()];
+            if let Some(done) = &stop.completed {
+                let context = SummaryContext {
+                    loaded: &loaded,
+                    effective: &effective,
+                    threads: a.threads,
+                    wall_seconds: wall.elapsed().as_secs_f64(),
+                    output_seconds,
+                    restarted_from: restarted_from.as_deref(),
+                };
+                let mut doc = summary_doc(&context, done);
+                doc["status"] = json!("stopped");
+                doc["stopped"] = json!({
+                    "cause": stop.error.cause(),
+                    "reason": stop.error.to_string(),
+                    "stage": stop.stage,
+                    "stage_kind": stop.stage_kind,
+                    "step": stop.step,
+                });
+                let partial = a.out.join(PARTIAL_SUMMARY_FILE);
+                match crate::output::atomic::write_json(&partial, &doc) {
+                    Ok(()) => kept.push(partial.display().to_string()),
+                    Err(e) => eprintln!("warning: cannot write {}: {e:#}", partial.display()),
+                }
+            }
+            let checkpoint = a.out.join(runner::CHECKPOINT_FILE);
+            if checkpoint.exists() {
+                kept.push(format!("{} (restart from the last stage end)", checkpoint.display()));
+            }
+            anyhow::bail!("{} (kept: {})", stop.error, kept.join(", "));
         }
-        Err(e) => anyhow::bail!("{e} (the trajectory up to this point is in {})", traj.display()),
     };
     let blocks = summary.schedule_blocks;
     if blocks < a.threads && !a.quiet {
@@ -394,43 +502,16 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
             a.threads
         );
     }
-    let doc = json!({
-        "version": env!("CARGO_PKG_VERSION"),
-        "scene_file": loaded.name,
-        "scene": toml::from_str::<toml::Value>(&loaded.text).ok(),
-        "scene_si": effective.canonical_json(),
-        "seed": summary.seed,
-        "threads": a.threads,
-        "parallelism": {
-            "threads_requested": a.threads,
-            "schedule_blocks": blocks,
-            "threads_used_by_pair_loop": a.threads.min(blocks),
-        },
-        "particles": summary.particles,
-        "time_step": summary.time_step,
-        "initial_porosity": summary.initial_porosity,
-        "total_steps": summary.total_steps,
-        "wall_seconds": wall.elapsed().as_secs_f64(),
-        "restarted_from": restarted_from.map(|p| json!({"checkpoint": p, "step": summary.restarted_from_step})),
-        "timers": {
-            "neighbor_seconds": summary.timers.neighbor_seconds,
-            "force_seconds": summary.timers.force_seconds,
-            "integration_seconds": summary.timers.integration_seconds,
-            "output_seconds": output_seconds,
-            "crushing_seconds": summary.crushing_seconds,
-            "neighbor_builds": summary.timers.neighbor_builds,
-            "steps": summary.timers.steps,
-        },
-        "stage_timers": summary.stage_timers,
-        "curve": summary.curve,
-        "bonds": summary.bonds,
-        "bond_failures": bond_failures(&summary.bond_events),
-        "cement": summary.cementation,
-        "grain_failures": grain_failures(&summary.crush_events),
-        "crushing": crushing_report(&effective, &summary),
-        "crush_events": summary.crush_events,
-        "moduli": summary.moduli,
-    });
+    let context = SummaryContext {
+        loaded: &loaded,
+        effective: &effective,
+        threads: a.threads,
+        wall_seconds: wall.elapsed().as_secs_f64(),
+        output_seconds,
+        restarted_from: restarted_from.as_deref(),
+    };
+    let mut doc = summary_doc(&context, &summary);
+    doc["status"] = json!("completed");
     crate::output::atomic::write_json(&summary_path, &doc)?;
     let mut failures = Vec::new();
     if let Err(e) = trajectory_result {
@@ -442,7 +523,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
             failures.push(format!("cannot write the figure {}: {e:#}", figure.display()));
         }
     }
-    let moduli_figure = a.out.join("moduli_vs_cement.png");
+    let moduli_figure = a.out.join(MODULI_FIGURE);
     if !summary.moduli.is_empty() {
         if let Err(e) = crate::plot::plot_moduli(&summary.moduli, &title, &moduli_figure) {
             failures.push(format!("cannot write the figure {}: {e:#}", moduli_figure.display()));

@@ -104,7 +104,33 @@ fn extreme_runs_complete_or_stop_with_a_diagnosis() {
             Some(why) => {
                 assert_eq!(o.status.code(), Some(1), "{name}: {err}");
                 assert!(err.contains(why), "{name}: expected '{why}' in: {err}");
+                // summary.json means a finished run; what it finished is in partial_summary.json
                 assert!(!out.join("summary.json").exists(), "{name}: a failed run wrote a summary");
+                let doc: serde_json::Value =
+                    serde_json::from_slice(&std::fs::read(out.join("partial_summary.json")).unwrap()).unwrap();
+                finite_numbers(&doc, name);
+                assert_eq!(doc["status"], "stopped", "{name}");
+                let stopped = &doc["stopped"];
+                assert!(stopped["reason"].as_str().unwrap().contains(why), "{name}: {stopped}");
+                assert_eq!(stopped["cause"], if why == "too much cement" { "cement" } else { "unstable" }, "{name}");
+                // the curve holds the compact stages finished before the one that stopped, each
+                // at its target (1%): nothing of the failing stage's state
+                let stage = stopped["stage"].as_u64().unwrap() as usize;
+                // stages 1–3: compact to 20 MPa, cement, probe (no curve point)
+                let targets: Vec<f64> =
+                    [20e6, f64::NAN, f64::NAN][..stage - 1].iter().copied().filter(|p| !p.is_nan()).collect();
+                let curve = doc["curve"].as_array().unwrap();
+                assert_eq!(curve.len(), targets.len(), "{name}: stopped in stage {stage}");
+                for (point, target) in curve.iter().zip(&targets) {
+                    let p = point["pressure"].as_f64().unwrap();
+                    assert!((p / target - 1.0).abs() < 0.01, "{name}: {p:e} Pa for {target:e}");
+                }
+                let expected_stage = match why {
+                    "too much cement" => 2,
+                    "overlap" => 4,
+                    _ => stage, // a step too large may show in any stage
+                };
+                assert_eq!(stage, expected_stage, "{name}: {stopped}");
             }
         }
     }

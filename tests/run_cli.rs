@@ -329,11 +329,23 @@ fn a_pack_too_small_for_its_periodic_cell_is_refused_or_stopped_with_the_diagnos
     assert!(err.contains("use at least"), "{err}");
     assert!(!out.exists(), "left behind: {:?}", std::fs::read_dir(&out).map(|d| d.count()));
     // 12 grains fit at the start and no longer once compaction narrows the cell: the run
-    // stops with that diagnosis (exit 1), keeping its trajectory so far
+    // stops with that diagnosis (exit 1), keeping its trajectory so far; an earlier run's
+    // summary in the directory goes (it would pass for this run's)
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("summary.json"), "{\"status\": \"completed\"}").unwrap();
     let (code, err) = run("12");
     assert_eq!(code, Some(1), "{err}");
     assert!(err.contains("pack too small for its periodic cell") && err.contains("use at least"), "{err}");
     assert!(out.join("trajectory.mcap").exists() && !out.join("summary.json").exists());
+    // what it finished (no stage here) and why it stopped
+    let partial: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("partial_summary.json")).unwrap()).unwrap();
+    assert_eq!(
+        (partial["status"].as_str(), partial["stopped"]["cause"].as_str()),
+        (Some("stopped"), Some("pack_too_small"))
+    );
+    assert_eq!((partial["stopped"]["stage"].as_u64(), partial["curve"].as_array().map(Vec::len)), (Some(1), Some(0)));
+    assert!(err.contains("partial_summary.json"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -10,6 +10,6 @@ pub mod scene;
 pub mod stage;
 pub mod units;
 
-pub use runner::{run, CurvePoint, Overrides, RunError, RunOptions, RunState, RunSummary};
+pub use runner::{run, run_or_stop, CurvePoint, Overrides, RunError, RunOptions, RunState, RunSummary, Stopped};
 pub use scene::{Scene, SceneError};
 pub use stage::Stage;

@@ -557,8 +557,55 @@ pub fn run(
     options: &RunOptions,
     observer: &mut dyn Observer,
 ) -> Result<RunSummary, RunError> {
-    let scene = effective_scene(scene, overrides)?;
-    let mut state = initial_state(&scene)?;
+    run_or_stop(scene, overrides, options, observer).map_err(|s| s.error)
+}
+
+/// A run that stopped before its last stage: why, where, and the summary of what it had
+/// finished (the stages completed before the one that failed; `None` when it stopped before
+/// its first stage, e.g. on a scene error).
+#[derive(Debug)]
+pub struct Stopped {
+    pub error: RunError,
+    pub completed: Option<Box<RunSummary>>,
+    /// the stage it stopped in (1-based) and its kind
+    pub stage: usize,
+    pub stage_kind: &'static str,
+    /// the step it stopped at
+    pub step: u64,
+}
+
+impl Stopped {
+    fn before_start(error: RunError) -> Box<Self> {
+        Box::new(Stopped { error, completed: None, stage: 0, stage_kind: "", step: 0 })
+    }
+}
+
+impl RunError {
+    /// The kind of stop, one word (`summary.json`'s `"stopped"."cause"`).
+    pub fn cause(&self) -> &'static str {
+        match self {
+            RunError::Scene(_) => "scene",
+            RunError::Pack(_) => "pack",
+            RunError::Unstable(_) => "unstable",
+            RunError::PackTooSmall(_) => "pack_too_small",
+            RunError::NotEquilibrated { .. } => "not_equilibrated",
+            RunError::Checkpoint { .. } => "checkpoint",
+            RunError::Table(_) => "table",
+            RunError::Cement { .. } => "cement",
+            RunError::Probe { .. } => "probe",
+        }
+    }
+}
+
+/// [`run`], keeping on a stop the summary of the stages completed before it.
+pub fn run_or_stop(
+    scene: &Scene,
+    overrides: Overrides,
+    options: &RunOptions,
+    observer: &mut dyn Observer,
+) -> Result<RunSummary, Box<Stopped>> {
+    let scene = effective_scene(scene, overrides).map_err(Stopped::before_start)?;
+    let mut state = initial_state(&scene).map_err(Stopped::before_start)?;
     drive(&scene, overrides, &mut state, options, observer)
 }
 
@@ -570,8 +617,18 @@ pub fn resume(
     options: &RunOptions,
     observer: &mut dyn Observer,
 ) -> Result<RunSummary, RunError> {
+    resume_or_stop(scene, checkpoint, options, observer).map_err(|s| s.error)
+}
+
+/// [`resume`], keeping on a stop the summary of the stages completed before it.
+pub fn resume_or_stop(
+    scene: &Scene,
+    checkpoint: Checkpoint,
+    options: &RunOptions,
+    observer: &mut dyn Observer,
+) -> Result<RunSummary, Box<Stopped>> {
     let overrides = checkpoint.overrides;
-    let scene = effective_scene(scene, overrides)?;
+    let scene = effective_scene(scene, overrides).map_err(Stopped::before_start)?;
     let mut state = checkpoint.state;
     state.restarted_from_step = Some(state.sim.step_count);
     drive(&scene, overrides, &mut state, options, observer)
@@ -644,13 +701,44 @@ impl Context<'_> {
     }
 }
 
+/// The stages from `state.stage` on; on a stop, the summary as it stood when the failing
+/// stage began (nothing of that stage's last, possibly non-finite, state).
 fn drive(
     scene: &Scene,
     overrides: Overrides,
     state: &mut RunState,
     options: &RunOptions,
     observer: &mut dyn Observer,
-) -> Result<RunSummary, RunError> {
+) -> Result<RunSummary, Box<Stopped>> {
+    let mut completed = summary_of(scene, state);
+    let mut begun = state.stage;
+    let result = drive_stages(scene, overrides, state, options, observer, &mut |s| {
+        if s.stage != begun {
+            begun = s.stage;
+            completed = summary_of(scene, s);
+        }
+    });
+    if let Err(error) = result {
+        let stage = state.stage.min(scene.stages.len().saturating_sub(1));
+        return Err(Box::new(Stopped {
+            error,
+            completed: Some(Box::new(completed)),
+            stage: stage + 1,
+            stage_kind: scene.stages.get(stage).map_or("", Stage::kind),
+            step: state.sim.step_count,
+        }));
+    }
+    Ok(summary_of(scene, state))
+}
+
+fn drive_stages(
+    scene: &Scene,
+    overrides: Overrides,
+    state: &mut RunState,
+    options: &RunOptions,
+    observer: &mut dyn Observer,
+    stage_begins: &mut dyn FnMut(&RunState),
+) -> Result<(), RunError> {
     let crushing = match &scene.crushing {
         Some(c) => {
             let (_, poisson, _) = scene.elastic()?;
@@ -667,6 +755,7 @@ fn drive(
     };
     let ctx = Context { scene, overrides, options, crushing };
     while state.stage < scene.stages.len() {
+        stage_begins(state);
         if let Stage::Checkpoint(c) = &scene.stages[state.stage] {
             // the checkpoint holds the run as it continues: past this stage
             let name = c.file.clone().unwrap_or_else(|| format!("stage_{}.ckpt", state.stage + 1));
@@ -750,8 +839,13 @@ fn drive(
         state.progress = None;
         ctx.save(state, CHECKPOINT_FILE)?;
     }
+    Ok(())
+}
+
+/// The summary of `state` as it stands.
+fn summary_of(scene: &Scene, state: &RunState) -> RunSummary {
     let sim = &state.sim;
-    Ok(RunSummary {
+    RunSummary {
         scene: scene.scene.name.clone(),
         seed: state.seed,
         particles: sim.particles.len(),
@@ -771,7 +865,7 @@ fn drive(
         fines_volume: sim.fines_volume,
         crushing_seconds: state.crushing_seconds,
         moduli: state.moduli.clone(),
-    })
+    }
 }
 
 /// A probe stage: the moduli of the current state (left as it was), with the theory.
