@@ -131,6 +131,12 @@ fn extreme_runs_complete_or_stop_with_a_diagnosis() {
                     _ => stage, // a step too large may show in any stage
                 };
                 assert_eq!(stage, expected_stage, "{name}: {stopped}");
+                if !curve.is_empty() {
+                    // the finished stages' figure, from the partial summary
+                    let o = cemdem().arg("figure").arg(&out).output().unwrap();
+                    assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+                    assert!(out.join("porosity_vs_pressure.png").is_file(), "{name}");
+                }
             }
         }
     }
