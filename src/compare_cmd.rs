@@ -111,6 +111,7 @@ pub fn run(a: CompareArgs) -> anyhow::Result<()> {
     for (k, r) in results.into_iter().enumerate() {
         match r.into_inner().unwrap().expect("every scene ran") {
             Ok(()) => {}
+            Err(e) if e.downcast_ref::<crate::Interrupted>().is_some() => return Err(e), // Ctrl-C
             Err(e) => {
                 failures.push(format!("{}: {e:#}", stems[k]));
                 continue;

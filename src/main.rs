@@ -38,6 +38,19 @@ impl std::fmt::Display for InputError {
 
 impl std::error::Error for InputError {}
 
+/// A run stopped by the user (Ctrl-C, SIGINT): exit code 130, as a shell reports a process
+/// ended by SIGINT.
+#[derive(Debug)]
+pub struct Interrupted(pub String);
+
+impl std::fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for Interrupted {}
+
 #[derive(Parser, Debug)]
 #[command(
     name = "cemdem",
@@ -381,6 +394,9 @@ fn main() -> ExitCode {
             if e.downcast_ref::<InputError>().is_some() {
                 eprintln!("error: {e}");
                 ExitCode::from(2)
+            } else if e.downcast_ref::<Interrupted>().is_some() {
+                eprintln!("stopped: {e}");
+                ExitCode::from(130)
             } else {
                 eprintln!("error: {e:#}");
                 ExitCode::from(1)

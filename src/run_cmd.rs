@@ -21,6 +21,8 @@ use scenarios::{Overrides, RunError, Scene};
 use serde_json::json;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, OnceLock};
 use std::time::Instant;
 
 /// Fans the engine's reports out to the trajectory sink, the viewer and the progress output,
@@ -237,6 +239,29 @@ pub const PARTIAL_SUMMARY_FILE: &str = "partial_summary.json";
 /// The moduli figure of a run with probe stages.
 const MODULI_FIGURE: &str = "moduli_vs_cement.png";
 
+/// The process' Ctrl-C flag, its handler installed on first use: the first Ctrl-C (SIGINT,
+/// SIGTERM, SIGHUP) asks every run to stop at its next servo check with a checkpoint of that state
+/// (exit 130), a second one quits at once.
+fn interrupt_flag() -> Arc<AtomicBool> {
+    static FLAG: OnceLock<Arc<AtomicBool>> = OnceLock::new();
+    FLAG.get_or_init(|| {
+        let flag = Arc::new(AtomicBool::new(false));
+        let seen = flag.clone();
+        let installed = ctrlc::set_handler(move || {
+            if seen.swap(true, Ordering::Relaxed) {
+                eprintln!("\ninterrupted again: quitting now (the last checkpoint stays)");
+                std::process::exit(130);
+            }
+            eprintln!("\ninterrupt: stopping at the next check, with a checkpoint (Ctrl-C again to quit now)");
+        });
+        if let Err(e) = installed {
+            eprintln!("warning: Ctrl-C will end the run without a checkpoint ({e})");
+        }
+        flag
+    })
+    .clone()
+}
+
 /// What `summary.json` records besides the runner's summary.
 struct SummaryContext<'a> {
     loaded: &'a LoadedScene,
@@ -401,6 +426,8 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
             std::fs::remove_file(stale).map_err(|e| anyhow::anyhow!("cannot replace {}: {e}", stale.display()))?;
         }
     }
+    // Ctrl-C is handled from here on (before the trajectory exists)
+    let interrupt = interrupt_flag();
     let sink = McapSink::create(&traj, &loaded.text, seed)
         .map_err(|e| anyhow::anyhow!("cannot write {}: {e:#}", traj.display()))?;
     let stages = effective.stages.len();
@@ -434,6 +461,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         checkpoint_dir: Some(a.out.to_path_buf()),
         checkpoint_every: a.checkpoint_every,
         table_dir: a.table_dir.map(Path::to_path_buf),
+        interrupt: Some(interrupt),
     };
     let pool = rayon::ThreadPoolBuilder::new().num_threads(a.threads).build()?;
     let wall = Instant::now();
@@ -488,9 +516,17 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
             }
             let checkpoint = a.out.join(runner::CHECKPOINT_FILE);
             if checkpoint.exists() {
-                kept.push(format!("{} (restart from the last stage end)", checkpoint.display()));
+                kept.push(if matches!(stop.error, RunError::Interrupted { .. }) {
+                    format!("{} (the state it stopped at)", checkpoint.display())
+                } else {
+                    format!("{} (the last checkpoint before the stop: --restart from there)", checkpoint.display())
+                });
             }
-            anyhow::bail!("{} (kept: {})", stop.error, kept.join(", "));
+            let message = format!("{} (kept: {})", stop.error, kept.join(", "));
+            if matches!(stop.error, RunError::Interrupted { .. }) {
+                return Err(crate::Interrupted(message).into());
+            }
+            anyhow::bail!(message);
         }
     };
     let blocks = summary.schedule_blocks;

@@ -216,6 +216,9 @@ pub fn run(a: TradeoffArgs) -> anyhow::Result<()> {
         });
         let seconds = started.elapsed().as_secs_f64();
         if let Err(e) = result {
+            if e.downcast_ref::<crate::Interrupted>().is_some() {
+                return Err(e); // Ctrl-C: the study stops here (the run's checkpoint stays)
+            }
             if reference.is_none() {
                 return Err(e.context(format!("the reference setting ({})", path.display())));
             }

@@ -158,3 +158,51 @@ fn staged_scene_mistakes_exit_2_naming_the_stage_key() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Ctrl-C (SIGINT) stops a run at its next servo check with a checkpoint of that state: exit
+/// 130, `partial_summary.json` with the cause `interrupted` and no `summary.json`; restarted
+/// from that checkpoint, the run ends bit-identical to one never interrupted (the interrupt
+/// lands mid-stage, wherever the machine's speed puts it).
+#[test]
+fn an_interrupted_run_stops_with_a_checkpoint_and_restarts_bit_identical() {
+    let dir = tmpdir("interrupt");
+    let scene = staged_scene(&dir);
+    let args = |out: &Path| {
+        let mut c = cemdem();
+        c.arg("run").arg(&scene).arg("--out").arg(out).args(["--particles", "2000", "--threads", "2", "--quiet"]);
+        c
+    };
+    let whole = dir.join("whole");
+    let o = args(&whole).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let cut = dir.join("cut");
+    let child = args(&cut).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    // the handler is installed before the trajectory is created
+    let started = std::time::Instant::now();
+    while !cut.join("trajectory.mcap").exists() {
+        assert!(started.elapsed().as_secs() < 60, "the run did not start");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let kill = std::process::Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(kill.success());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(err.contains("--restart") && err.contains("checkpoint.ckpt"), "{err}");
+    assert!(!cut.join("summary.json").exists());
+    let partial = json(&cut.join("partial_summary.json"));
+    assert_eq!(
+        (partial["status"].as_str(), partial["stopped"]["cause"].as_str()),
+        (Some("stopped"), Some("interrupted"))
+    );
+    let stage = partial["stopped"]["stage"].as_u64().unwrap() as usize;
+    assert!(stage < 6, "interrupted in stage {stage}: the run had ended");
+    let resumed = dir.join("resumed");
+    let ckpt = cut.join("checkpoint.ckpt");
+    let o = args(&resumed).args(["--restart", ckpt.to_str().unwrap()]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(json(&whole.join("summary.json"))["curve"], json(&resumed.join("summary.json"))["curve"]);
+    assert_eq!(final_state(&whole), final_state(&resumed));
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -24,6 +24,8 @@ use engine::{Pack, Simulation, VelocityGradient};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// One point of the loading curve: the state at the end of a stage.
@@ -147,6 +149,9 @@ pub enum RunError {
     Cement { stage: usize, message: String },
     #[error("stage {stage} (probe): {message}")]
     Probe { stage: usize, message: String },
+    /// asked to stop from outside ([`RunOptions::interrupt`])
+    #[error("interrupted at step {step} (stage {stage}){}", match checkpoint { Some(c) => format!(": the state is in {c}; continue with --restart {c}"), None => String::new() })]
+    Interrupted { stage: usize, step: u64, checkpoint: Option<String> },
 }
 
 /// Command-line overrides of a scene.
@@ -166,6 +171,16 @@ pub struct RunOptions {
     pub checkpoint_every: Option<u64>,
     /// where contact-law tables are cached (None: [`default_table_dir`])
     pub table_dir: Option<PathBuf>,
+    /// set from outside (e.g. on Ctrl-C) to stop the run at its next servo check, with a
+    /// checkpoint of that state ([`RunError::Interrupted`])
+    pub interrupt: Option<Arc<AtomicBool>>,
+}
+
+impl RunOptions {
+    /// Whether the run was asked to stop.
+    fn interrupted(&self) -> bool {
+        self.interrupt.as_ref().is_some_and(|f| f.load(Ordering::Relaxed))
+    }
 }
 
 /// The file every stage end (and `checkpoint_every`) replaces.
@@ -593,6 +608,7 @@ impl RunError {
             RunError::Table(_) => "table",
             RunError::Cement { .. } => "cement",
             RunError::Probe { .. } => "probe",
+            RunError::Interrupted { .. } => "interrupted",
         }
     }
 }
@@ -687,6 +703,15 @@ struct Context<'a> {
 }
 
 impl Context<'_> {
+    /// The stop of an interrupted run, naming its checkpoint (saved by the caller).
+    fn interruption(&self, state: &RunState) -> RunError {
+        RunError::Interrupted {
+            stage: state.stage + 1,
+            step: state.sim.step_count,
+            checkpoint: self.options.checkpoint_dir.as_ref().map(|d| d.join(CHECKPOINT_FILE).display().to_string()),
+        }
+    }
+
     fn save(&self, state: &mut RunState, name: &str) -> Result<(), RunError> {
         let Some(dir) = &self.options.checkpoint_dir else { return Ok(()) };
         let path = dir.join(name);
@@ -756,6 +781,11 @@ fn drive_stages(
     let ctx = Context { scene, overrides, options, crushing };
     while state.stage < scene.stages.len() {
         stage_begins(state);
+        if ctx.options.interrupted() {
+            // between stages
+            ctx.save(state, CHECKPOINT_FILE)?;
+            return Err(ctx.interruption(state));
+        }
         if let Stage::Checkpoint(c) = &scene.stages[state.stage] {
             // the checkpoint holds the run as it continues: past this stage
             let name = c.file.clone().unwrap_or_else(|| format!("stage_{}.ckpt", state.stage + 1));
@@ -1233,6 +1263,12 @@ fn run_stage(
             if state.sim.step_count >= state.last_checkpoint_step + every {
                 ctx.save(state, CHECKPOINT_FILE)?;
             }
+        }
+        if ctx.options.interrupted() {
+            // mid-stage, at a servo check: the place `checkpoint_every` saves (a restart from
+            // it is bit-identical)
+            ctx.save(state, CHECKPOINT_FILE)?;
+            return Err(ctx.interruption(state));
         }
     }
 }

@@ -56,7 +56,7 @@ fn a_mid_stage_checkpoint_continues_bit_for_bit() {
     let dir = tempfile::tempdir().unwrap();
     let scene = Scene::from_toml(SCENE, "mid-stage").unwrap();
     let options =
-        RunOptions { checkpoint_dir: Some(dir.path().to_path_buf()), checkpoint_every: Some(40), table_dir: None };
+        RunOptions { checkpoint_dir: Some(dir.path().to_path_buf()), checkpoint_every: Some(40), ..Default::default() };
     let mut grab = Grab { dir: dir.path().to_path_buf(), checks: 0, copied: None };
     let whole = runner::run(&scene, Overrides::default(), &options, &mut grab).unwrap();
     let final_whole = checkpoint::read(&dir.path().join(runner::CHECKPOINT_FILE)).unwrap();
@@ -65,8 +65,11 @@ fn a_mid_stage_checkpoint_continues_bit_for_bit() {
     assert!(mid.state.progress.is_some(), "in the middle of the stage");
     runner::checkpoint_matches(&scene, Overrides::default(), &mid).unwrap();
     let again = tempfile::tempdir().unwrap();
-    let options =
-        RunOptions { checkpoint_dir: Some(again.path().to_path_buf()), checkpoint_every: Some(40), table_dir: None };
+    let options = RunOptions {
+        checkpoint_dir: Some(again.path().to_path_buf()),
+        checkpoint_every: Some(40),
+        ..Default::default()
+    };
     let resumed = runner::resume(&scene, mid, &options, &mut engine::observer::NullObserver).unwrap();
     assert_eq!(whole.curve, resumed.curve);
     let final_resumed = checkpoint::read(&again.path().join(runner::CHECKPOINT_FILE)).unwrap();
