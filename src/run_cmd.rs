@@ -475,6 +475,14 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     }
     let output_seconds = reporter.output_seconds;
     let trajectory_result = reporter.sink.finish();
+    let context = SummaryContext {
+        loaded: &loaded,
+        effective: &effective,
+        threads: a.threads,
+        wall_seconds: wall.elapsed().as_secs_f64(),
+        output_seconds,
+        restarted_from: restarted_from.as_deref(),
+    };
     let summary = match result {
         Ok(s) => s,
         Err(stop) => {
@@ -491,14 +499,6 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
             // finished run's alone), with where and why it stopped
             let mut kept = vec![traj.display().to_string()];
             if let Some(done) = &stop.completed {
-                let context = SummaryContext {
-                    loaded: &loaded,
-                    effective: &effective,
-                    threads: a.threads,
-                    wall_seconds: wall.elapsed().as_secs_f64(),
-                    output_seconds,
-                    restarted_from: restarted_from.as_deref(),
-                };
                 let mut doc = summary_doc(&context, done);
                 doc["status"] = json!("stopped");
                 doc["stopped"] = json!({
@@ -538,14 +538,6 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
             a.threads
         );
     }
-    let context = SummaryContext {
-        loaded: &loaded,
-        effective: &effective,
-        threads: a.threads,
-        wall_seconds: wall.elapsed().as_secs_f64(),
-        output_seconds,
-        restarted_from: restarted_from.as_deref(),
-    };
     let mut doc = summary_doc(&context, &summary);
     doc["status"] = json!("completed");
     crate::output::atomic::write_json(&summary_path, &doc)?;
