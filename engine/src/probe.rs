@@ -32,6 +32,7 @@ use crate::cell::VelocityGradient;
 use crate::Simulation;
 use glam::{DMat3, DVec3};
 use serde::{Deserialize, Serialize};
+use std::ops::ControlFlow;
 
 /// A probing strain mode.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -311,10 +312,17 @@ pub fn bulk_density(sim: &Simulation) -> f64 {
 
 /// Relax `sim` at a fixed cell until its unbalanced-force ratio is below the limit; returns
 /// the steps taken and whether it got there.
-fn relax(sim: &mut Simulation, settings: &RelaxSettings) -> Result<(u64, bool), String> {
+fn relax(
+    sim: &mut Simulation,
+    settings: &RelaxSettings,
+    go_on: &mut dyn FnMut() -> ControlFlow<()>,
+) -> Result<(u64, bool), ProbeError> {
     let start = sim.step_count;
     let every = settings.check_interval.max(1);
     loop {
+        if go_on().is_break() {
+            return Err(ProbeError::Stopped);
+        }
         for k in 0..every {
             if k + 1 == every {
                 sim.step_recorded();
@@ -334,15 +342,41 @@ fn relax(sim: &mut Simulation, settings: &RelaxSettings) -> Result<(u64, bool), 
     }
 }
 
+/// Why a probe gave no result.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ProbeError {
+    /// bad settings, or the probed pack went unstable (the diagnosis)
+    Failed(String),
+    /// the caller's `progress` asked to stop
+    Stopped,
+}
+
+impl From<String> for ProbeError {
+    fn from(e: String) -> Self {
+        ProbeError::Failed(e)
+    }
+}
+
+impl std::fmt::Display for ProbeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ProbeError::Failed(e) => f.write_str(e),
+            ProbeError::Stopped => f.write_str("stopped by the caller"),
+        }
+    }
+}
+
 /// Probe `state` (left untouched): see the module doc. `progress(done, total)` is called
-/// after each increment.
+/// after each of the `total` increments and at every equilibrium check of a relaxation
+/// (`done` the increments finished); returning `ControlFlow::Break` stops the probe
+/// ([`ProbeError::Stopped`]).
 pub fn probe(
     state: &Simulation,
     settings: &ProbeSettings,
-    progress: &mut dyn FnMut(usize, usize),
-) -> Result<ProbeResult, String> {
+    progress: &mut dyn FnMut(usize, usize) -> ControlFlow<()>,
+) -> Result<ProbeResult, ProbeError> {
     if !(settings.strain.is_finite() && settings.strain > 0.0 && settings.strain < 0.01) {
-        return Err(format!("probe strain {} outside 0 < ε < 0.01", settings.strain));
+        return Err(format!("probe strain {} outside 0 < ε < 0.01", settings.strain).into());
     }
     // the base: the state at rest; with relaxation, first relaxed at the fixed cell to the
     // probe's equilibrium limit (a stage's equilibrium is usually looser than a probe needs)
@@ -351,9 +385,10 @@ pub fn probe(
     let mut base_relax_steps = 0;
     let mut base_converged = true;
     let mut bonds_broken_at_rest = 0;
+    let total = settings.modes.len() * 2;
     if let Some(r) = &settings.relax {
         base.restore_damping(state);
-        let (n, ok) = relax(&mut base, r)?;
+        let (n, ok) = relax(&mut base, r, &mut || progress(0, total))?;
         base_converged = ok;
         bonds_broken_at_rest = base.bonds.broken.len() - bonds_before;
         base_relax_steps = n;
@@ -361,7 +396,6 @@ pub fn probe(
     }
     let stress0 = base.contact_stress();
     let bonds0 = base.bonds.broken.len();
-    let total = settings.modes.len() * 2;
     let mut done = 0;
     let mut modes = Vec::new();
     for &mode in &settings.modes {
@@ -379,14 +413,16 @@ pub fn probe(
             affine[s] = strained.contact_stress() - stress0;
             if let Some(r) = &settings.relax {
                 strained.restore_damping(state);
-                let (n, ok) = relax(&mut strained, r)?;
+                let (n, ok) = relax(&mut strained, r, &mut || progress(done, total))?;
                 steps[s] = n;
                 converged &= ok;
                 relaxed[s] = strained.contact_stress() - stress0;
             }
             broken += strained.bonds.broken.len() - bonds0;
             done += 1;
-            progress(done, total);
+            if progress(done, total).is_break() {
+                return Err(ProbeError::Stopped);
+            }
         }
         let strain = settings.strain;
         let relaxed_column = settings.relax.map(|_| column(&relaxed[0], &relaxed[1], strain));
@@ -417,7 +453,7 @@ pub fn probe(
     let relaxed = pick(&|m| m.relaxed);
     // the increment's nonlinearity: the affine isotropic response at a quarter of the strain
     let quarter = settings.strain / 4.0;
-    let iso = |e: f64| -> Result<f64, String> {
+    let iso = |e: f64| -> Result<f64, ProbeError> {
         let mut s = base.clone();
         s.strain_affinely(&StrainMode::Isotropic.gradient(e), settings.affine_substeps)?;
         let d = s.contact_stress() - stress0;

@@ -7,8 +7,9 @@
 //! `a = √(Rδ/2)`), so `K = (k_n/d + 2P)/3`, `G = (k_n/d + 1.5 k_t/d − 4P)/5`.
 
 use engine::contact::HertzMindlin;
-use engine::probe::{probe, ProbeSettings, RelaxSettings, StrainMode};
+use engine::probe::{probe, ProbeError, ProbeSettings, RelaxSettings, StrainMode};
 use engine::Simulation;
+use std::ops::ControlFlow;
 
 mod common;
 use glam::DVec3;
@@ -47,7 +48,7 @@ fn a_cubic_lattice_has_the_closed_form_stiffness_affine_uniform_and_relaxed() {
     let (sim, law) = lattice(4, overlap);
     let (c11, c12, c66, p) = closed_form(&law, overlap);
     assert!((sim.pressure() - p).abs() < 1e-9 * p, "lattice pressure {} vs {p}", sim.pressure());
-    let r = probe(&sim, &settings(true), &mut |_, _| {}).unwrap();
+    let r = probe(&sim, &settings(true), &mut |_, _| ControlFlow::Continue(())).unwrap();
     let close = |x: f64, y: f64, tol: f64, what: &str| {
         assert!((x - y).abs() <= tol * y.abs(), "{what}: {x:e} vs closed form {y:e}");
     };
@@ -85,9 +86,35 @@ fn probe_moduli_do_not_depend_on_the_increment_size() {
     let (sim, _) = lattice(4, 2e-6);
     let mut s = settings(false);
     s.strain = 1e-7;
-    let small = probe(&sim, &s, &mut |_, _| {}).unwrap();
+    let small = probe(&sim, &s, &mut |_, _| ControlFlow::Continue(())).unwrap();
     s.strain = 1e-5;
-    let large = probe(&sim, &s, &mut |_, _| {}).unwrap();
+    let large = probe(&sim, &s, &mut |_, _| ControlFlow::Continue(())).unwrap();
     assert!((small.affine.bulk / large.affine.bulk - 1.0).abs() < 1e-4);
     assert!((small.affine.shear / large.affine.shear - 1.0).abs() < 1e-4);
+}
+
+/// A probe stops as soon as its caller asks — at an equilibrium check of a relaxation or after
+/// an increment — and says so instead of returning moduli.
+#[test]
+fn a_probe_stops_when_its_caller_asks() {
+    let (sim, _) = lattice(4, 2e-6);
+    let mut all = 0;
+    probe(&sim, &settings(true), &mut |_, _| {
+        all += 1;
+        ControlFlow::Continue(())
+    })
+    .unwrap();
+    for stop_at in [1, 2, all / 2, all] {
+        let mut calls = 0;
+        let r = probe(&sim, &settings(true), &mut |_, _| {
+            calls += 1;
+            if calls == stop_at {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
+        });
+        assert_eq!(r.unwrap_err(), ProbeError::Stopped, "stop at call {stop_at} of {all}");
+        assert_eq!(calls, stop_at);
+    }
 }

@@ -18,11 +18,13 @@ use crate::stage::{Hold, Lateral, Stage};
 use engine::contact::HertzMindlin;
 use engine::measures::StateMeasures;
 use engine::observer::{Observer, StageReport};
+use engine::probe::ProbeError;
 use engine::servo::{rows, Control, StressServo};
 use engine::simulation::StepTimers;
 use engine::{Pack, Simulation, VelocityGradient};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -929,8 +931,16 @@ fn probe_stage(
         }),
     };
     let sim = &state.sim;
-    let result = engine::probe::probe(sim, &settings, &mut |_, _| {})
-        .map_err(|e| RunError::Unstable(format!("stage {number} (probe): {e}")))?;
+    let stop = || if ctx.options.interrupted() { ControlFlow::Break(()) } else { ControlFlow::Continue(()) };
+    let result = match engine::probe::probe(sim, &settings, &mut |_, _| stop()) {
+        Ok(r) => r,
+        Err(ProbeError::Failed(e)) => return Err(RunError::Unstable(format!("stage {number} (probe): {e}"))),
+        Err(ProbeError::Stopped) => {
+            // the probe works on copies: the state is the stage's start, which a restart probes again
+            ctx.save(state, CHECKPOINT_FILE)?;
+            return Err(ctx.interruption(state));
+        }
+    };
     let m = sim.measures();
     let (young, nu, g) = scene.elastic()?;
     let grain = contact_laws::Elastic::new(g, nu);
