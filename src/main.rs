@@ -27,29 +27,15 @@ use std::process::ExitCode;
 static ALLOCATOR: engine::huge_pages::HugePages = engine::huge_pages::HugePages;
 
 /// Bad user input: reported without a backtrace, exit code 2.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
 pub struct InputError(pub String);
-
-impl std::fmt::Display for InputError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for InputError {}
 
 /// A run stopped by the user (Ctrl-C, SIGINT): exit code 130, as a shell reports a process
 /// ended by SIGINT.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
 pub struct Interrupted(pub String);
-
-impl std::fmt::Display for Interrupted {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for Interrupted {}
 
 #[derive(Parser, Debug)]
 #[command(

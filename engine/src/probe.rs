@@ -343,26 +343,19 @@ fn relax(
 }
 
 /// Why a probe gave no result.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ProbeError {
     /// bad settings, or the probed pack went unstable (the diagnosis)
+    #[error("{0}")]
     Failed(String),
     /// the caller's `progress` asked to stop
+    #[error("stopped by the caller")]
     Stopped,
 }
 
 impl From<String> for ProbeError {
     fn from(e: String) -> Self {
         ProbeError::Failed(e)
-    }
-}
-
-impl std::fmt::Display for ProbeError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            ProbeError::Failed(e) => f.write_str(e),
-            ProbeError::Stopped => f.write_str("stopped by the caller"),
-        }
     }
 }
 
