@@ -434,6 +434,11 @@ struct BondBatch {
     torque_on_j: Lanes3<BOND_LANES>,
     c_i: [f64; BOND_LANES],
     loads: [[f64; BOND_LANES]; 4],
+    /// the yield check's bound coefficients ([`BondView::screen`]), and the bound on the
+    /// loads: `|N| a_0 + |T| a_1 + |M_t| a_2 + |M_b| a_3` (below 1: no point of the cement
+    /// can yield; computed in the law's vector loop)
+    screen: [[f32; BOND_LANES]; 4],
+    screen_bound: [f64; BOND_LANES],
 }
 
 thread_local! {
@@ -485,6 +490,8 @@ impl BondBatch {
             torque_on_j: Lanes3::<BOND_LANES>::ZERO,
             c_i: [0.0; BOND_LANES],
             loads: [[0.0; BOND_LANES]; 4],
+            screen: [[0.0; BOND_LANES]; 4],
+            screen_bound: [0.0; BOND_LANES],
         })
     }
 
@@ -514,17 +521,49 @@ impl BondBatch {
             self.omega_j.set(n, l.angular_velocity[j]);
             self.r_i[n] = l.radius[i];
             self.r_j[n] = l.radius[j];
-            let s = &v.stiffness[b];
+        }
+        if len == BOND_LANES {
+            self.gather_constants(v, first, BOND_LANES); // a fixed trip count: vector moves
+        } else {
+            self.gather_constants(v, first, len);
+        }
+    }
+
+    /// The constants of bonds `first..first + len` into the first `len` lanes: one loop per
+    /// array over its contiguous run (the bonds are consecutive), apart from the grains' gather,
+    /// so that it needs few registers and no bounds checks (≈ 33 instructions a bond less than
+    /// the per-lane copy, counted with cachegrind).
+    #[inline(always)]
+    fn gather_constants(&mut self, v: &BondView, first: usize, len: usize) {
+        assert!(len <= BOND_LANES);
+        let run = first..first + len;
+        for (n, s) in v.stiffness[run.clone()].iter().enumerate() {
             (self.k[0][n], self.k[1][n], self.k[2][n], self.k[3][n]) = (s.normal, s.shear, s.twisting, s.bending);
-            (self.damping[0][n], self.damping[1][n]) = (v.damping[b][0], v.damping[b][1]);
-            self.preload[n] = v.preload[b];
-            (self.preload_shear[0][n], self.preload_shear[1][n]) = (v.preload_shear[b].x, v.preload_shear[b].y);
-            self.formed_distance[n] = v.formed_distance[b];
-            let cracked = v.cracked.get(b).copied().unwrap_or(false);
-            self.cracked[n] = cracked;
+        }
+        for (n, d) in v.damping[run.clone()].iter().enumerate() {
+            (self.damping[0][n], self.damping[1][n]) = (d[0], d[1]);
+        }
+        self.preload[..len].copy_from_slice(&v.preload[run.clone()]);
+        for (n, f) in v.preload_shear[run.clone()].iter().enumerate() {
+            (self.preload_shear[0][n], self.preload_shear[1][n]) = (f.x, f.y);
+        }
+        self.formed_distance[..len].copy_from_slice(&v.formed_distance[run.clone()]);
+        for (n, a) in v.screen[run.clone()].iter().enumerate() {
+            (self.screen[0][n], self.screen[1][n], self.screen[2][n], self.screen[3][n]) = (a[0], a[1], a[2], a[3]);
+        }
+        // cracked cement (`cracked` may be shorter than the bonds: missing entries are intact)
+        let known = v.cracked.len().clamp(first, first + len) - first;
+        self.cracked[..known].copy_from_slice(&v.cracked[first..first + known]);
+        self.cracked[known..len].fill(false);
+        self.crack_friction[..len].fill(0.0);
+        if self.cracked[..len].contains(&true) {
             // the cold geometry (a cache line per bond) is read only for a cracked bond
-            self.crack_friction[n] =
-                if cracked { v.cements[v.geometry[b].cement as usize].after_failure.crack_friction() } else { 0.0 };
+            for n in 0..len {
+                if self.cracked[n] {
+                    let g = &v.geometry[first + n];
+                    self.crack_friction[n] = v.cements[g.cement as usize].after_failure.crack_friction();
+                }
+            }
         }
     }
 
@@ -592,6 +631,8 @@ impl BondBatch {
         for m in 0..4 {
             self.loads[m][b] = o.loads[m];
         }
+        let (l, a) = (o.loads, [0, 1, 2, 3].map(|m| f64::from(self.screen[m][b])));
+        self.screen_bound[b] = l[0].abs() * a[0] + l[1] * a[1] + l[2] * a[2] + l[3] * a[3];
     }
 
     /// The bond law on every lane, the states read and written in place: one branch-free
@@ -744,13 +785,10 @@ impl PairLoop<'_> {
             if !self.update_history || batch.cracked[b] {
                 continue; // no yield check on set-up calls, nor for cement that failed already
             }
-            let (l, a) = (
-                [batch.loads[0][b], batch.loads[1][b], batch.loads[2][b], batch.loads[3][b]],
-                v.screen[bond].map(f64::from),
-            );
-            if l[0].abs() * a[0] + l[1] * a[1] + l[2] * a[2] + l[3] * a[3] < 1.0 {
+            if batch.screen_bound[b] < 1.0 {
                 continue;
             }
+            let l = [batch.loads[0][b], batch.loads[1][b], batch.loads[2][b], batch.loads[3][b]];
             let g = &v.geometry[bond];
             let loads =
                 BondLoads { normal_force: l[0], shear_force: l[1], twisting_moment: l[2], bending_moment: l[3] };
