@@ -531,8 +531,8 @@ impl BondBatch {
 
     /// The constants of bonds `first..first + len` into the first `len` lanes: one loop per
     /// array over its contiguous run (the bonds are consecutive), apart from the grains' gather,
-    /// so that it needs few registers and no bounds checks (≈ 33 instructions a bond less than
-    /// the per-lane copy, counted with cachegrind).
+    /// so that it needs few registers and no bounds checks (≈ 24 instructions a bond fewer than
+    /// the per-lane copy, counted with cachegrind: README "Cost").
     #[inline(always)]
     fn gather_constants(&mut self, v: &BondView, first: usize, len: usize) {
         assert!(len <= BOND_LANES);
