@@ -523,7 +523,7 @@ impl BondBatch {
             self.r_j[n] = l.radius[j];
         }
         if len == BOND_LANES {
-            self.gather_constants(v, first, BOND_LANES); // a fixed trip count: vector moves
+            self.gather_constants(v, first, BOND_LANES); // a fixed trip count, no bounds checks
         } else {
             self.gather_constants(v, first, len);
         }
