@@ -935,6 +935,11 @@ mod tests {
                     assert_eq!(batch.torque_on_j.get(n), o.torque_on_j, "{what}");
                     assert_eq!(batch.c_i[n], o.c_i, "{what}");
                     assert_eq!([0, 1, 2, 3].map(|m| batch.loads[m][n]), o.loads, "{what}");
+                    // the yield screen's bound, computed in the vector loop, from the scalar loads
+                    let a = [0, 1, 2, 3].map(|m| f64::from(batch.screen[m][n]));
+                    let l = o.loads;
+                    let bound = l[0].abs() * a[0] + l[1] * a[1] + l[2] * a[2] + l[3] * a[3];
+                    assert_eq!(batch.screen_bound[n], bound, "{what}");
                     if advance {
                         assert_eq!(batch.state.get(n), *s, "{what}");
                     }
