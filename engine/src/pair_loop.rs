@@ -193,7 +193,25 @@ struct Batch {
     r_eff: [f64; BATCH],
 }
 
+thread_local! {
+    /// One Hertz–Mindlin batch per thread, reused by every block it runs: no allocation and
+    /// no 15 kB of zeroing per block (the lanes past a batch's `len` hold an earlier batch's
+    /// inputs, finite, whose outputs are never read).
+    static HERTZ_BATCH: std::cell::RefCell<Option<Box<Batch>>> = const { std::cell::RefCell::new(None) };
+}
+
 impl Batch {
+    /// This thread's batch (allocated on first use), empty.
+    fn take() -> Box<Self> {
+        let mut b = HERTZ_BATCH.with(|c| c.borrow_mut().take()).unwrap_or_else(|| Box::new(Self::new()));
+        b.len = 0;
+        b
+    }
+
+    fn give_back(b: Box<Self>) {
+        HERTZ_BATCH.with(|c| *c.borrow_mut() = Some(b));
+    }
+
     fn new() -> Self {
         Batch {
             len: 0,
@@ -294,7 +312,7 @@ impl PairLoop<'_> {
         if RECORD {
             assert_eq!(records.len(), history.len());
         }
-        let mut batch = Box::new(Batch::new());
+        let mut batch = Batch::take();
         // the particle whose own pairs are being summed, and its sums
         let mut sums = OwnerSums::NONE;
         for i in particles {
@@ -347,6 +365,7 @@ impl PairLoop<'_> {
                 self.evaluate_bonds::<RECORD>(bond_states, bond_base, pair0, records, yielded, out);
             }
         }
+        Batch::give_back(batch);
     }
 
     /// The law on a batch, then its forces applied in batch order; empties it.
