@@ -196,7 +196,7 @@ struct Batch {
 thread_local! {
     /// One Hertz–Mindlin batch per thread, reused by every block it runs: no allocation and
     /// no 15 kB of zeroing per block (the lanes past a batch's `len` hold an earlier batch's
-    /// inputs, finite, whose outputs are never read).
+    /// inputs, or zeros, whose outputs are never read).
     static HERTZ_BATCH: std::cell::RefCell<Option<Box<Batch>>> = const { std::cell::RefCell::new(None) };
 }
 

@@ -120,14 +120,49 @@ pub fn flip_tangent(v: DVec2) -> DVec2 {
     DVec2::new(-v.x, v.y)
 }
 
+// The law's arithmetic is written with fused multiply–adds (`f64::mul_add`: `a·b + c` rounded
+// once, IEEE 754 `fusedMultiplyAdd`, so the same bits on every machine, vector lanes or not —
+// the SIMD lanes and the scalar law agree bit for bit): ≈ 25 fewer instructions a bond than
+// separate products and sums (cachegrind, README "Cost"), and a rounding fewer in each.
+
+/// `a b + c`, rounded once.
+#[inline(always)]
+fn fma(a: f64, b: f64, c: f64) -> f64 {
+    a.mul_add(b, c)
+}
+
+/// `a·b`.
+#[inline(always)]
+fn dot(a: DVec3, b: DVec3) -> f64 {
+    fma(a.x, b.x, fma(a.y, b.y, a.z * b.z))
+}
+
+/// `s v + w`.
+#[inline(always)]
+fn scaled_plus(s: f64, v: DVec3, w: DVec3) -> DVec3 {
+    DVec3::new(fma(s, v.x, w.x), fma(s, v.y, w.y), fma(s, v.z, w.z))
+}
+
+/// `s v + w` in the tangent plane.
+#[inline(always)]
+fn scaled_plus_2(s: f64, v: DVec2, w: DVec2) -> DVec2 {
+    DVec2::new(fma(s, v.x, w.x), fma(s, v.y, w.y))
+}
+
+/// `|v|`.
+#[inline(always)]
+fn length_2(v: DVec2) -> f64 {
+    fma(v.x, v.x, v.y * v.y).sqrt()
+}
+
 /// `a ⊗ b` (first `b`, then `a`).
 #[inline(always)]
 fn quat_mul(a: DQuat, b: DQuat) -> DQuat {
     DQuat::from_xyzw(
-        a.w * b.x + a.x * b.w + a.y * b.z - a.z * b.y,
-        a.w * b.y - a.x * b.z + a.y * b.w + a.z * b.x,
-        a.w * b.z + a.x * b.y - a.y * b.x + a.z * b.w,
-        a.w * b.w - a.x * b.x - a.y * b.y - a.z * b.z,
+        fma(a.w, b.x, fma(a.x, b.w, fma(a.y, b.z, -(a.z * b.y)))),
+        fma(a.w, b.y, fma(-a.x, b.z, fma(a.y, b.w, a.z * b.x))),
+        fma(a.w, b.z, fma(a.x, b.y, fma(-a.y, b.x, a.z * b.w))),
+        fma(a.w, b.w, -fma(a.x, b.x, fma(a.y, b.y, a.z * b.z))),
     )
 }
 
@@ -136,10 +171,12 @@ fn quat_mul(a: DQuat, b: DQuat) -> DQuat {
 #[inline(always)]
 pub fn frame_axes(q: DQuat) -> [DVec3; 3] {
     let (x, y, z, w) = (q.x, q.y, q.z, q.w);
+    let one_minus_twice = |a: f64, b: f64| fma(-2.0, fma(a, a, b * b), 1.0);
+    let twice = |a: f64, b: f64, c: f64, d: f64| 2.0 * fma(a, b, c * d);
     [
-        DVec3::new(1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y)),
-        DVec3::new(2.0 * (x * y - w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z + w * x)),
-        DVec3::new(2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y)),
+        DVec3::new(one_minus_twice(y, z), twice(x, y, w, z), twice(x, z, -w, y)),
+        DVec3::new(twice(x, y, -w, z), one_minus_twice(x, z), twice(y, z, w, x)),
+        DVec3::new(twice(x, z, w, y), twice(y, z, -w, x), one_minus_twice(x, y)),
     ]
 }
 
@@ -147,14 +184,14 @@ pub fn frame_axes(q: DQuat) -> [DVec3; 3] {
 /// `(a × b, 1 + a·b)`, of norm `√(2(1 + a·b))` (ill-conditioned only for `b ≈ −a`).
 #[inline(always)]
 fn minimal_rotation_unnormalised(a: DVec3, b: DVec3) -> DQuat {
-    let axis = a.cross(b);
-    DQuat::from_xyzw(axis.x, axis.y, axis.z, 1.0 + a.dot(b))
+    let axis = a.cross(b); // not fused: a × a is exactly 0, a × b exactly −b × a
+    DQuat::from_xyzw(axis.x, axis.y, axis.z, 1.0 + dot(a, b))
 }
 
 /// `q / |q|`.
 #[inline(always)]
 fn normalised(q: DQuat) -> DQuat {
-    let inv = 1.0 / q.length_squared().sqrt();
+    let inv = 1.0 / fma(q.x, q.x, fma(q.y, q.y, fma(q.z, q.z, q.w * q.w))).sqrt();
     DQuat::from_xyzw(q.x * inv, q.y * inv, q.z * inv, q.w * inv)
 }
 
@@ -351,22 +388,23 @@ pub fn bond_force_with<const ADVANCE: bool, const CRACKS: bool>(
     // without `CRACKS` the caller guarantees an intact bond: the cracked law folds away
     debug_assert!(CRACKS || !c.crack.cracked);
     let crack = Crack { cracked: CRACKS && c.crack.cracked, friction: c.crack.friction };
-    let r = input.d.length();
+    let r = dot(input.d, input.d).sqrt();
     let inv_r = 1.0 / r;
     let n = input.d * inv_r;
-    let spin = 0.5 * (input.omega_i + input.omega_j).dot(input.d) * inv_r * dt;
+    let spin = 0.5 * dot(input.omega_i + input.omega_j, input.d) * inv_r * dt;
     let frame = rotation(state.normal(), n, spin).carry(state.frame);
     let [t1, t2, _] = frame_axes(frame);
-    let to_frame = |v: DVec3| DVec2::new(v.dot(t1), v.dot(t2));
-    let to_world = |v: DVec2| t1 * v.x + t2 * v.y;
+    // components along the tangent axes (the normal part drops out: the frame's normal is `n`)
+    let to_frame = |v: DVec3| DVec2::new(dot(v, t1), dot(v, t2));
+    let to_world = |v: DVec2| scaled_plus(v.x, t1, v.y * t2);
     let mut shear = state.shear_force;
     let mut twist = state.twisting_moment;
     let mut bending = state.bending_moment;
     let delta = input.r_i + input.r_j - r;
     let (c_i, c_j) = (input.r_i - 0.5 * delta, input.r_j - 0.5 * delta);
-    let v_c = input.v_rel - (c_i * input.omega_i + c_j * input.omega_j).cross(n);
-    let v_n = v_c.dot(n);
-    let v_t = v_c - v_n * n;
+    let v_c = input.v_rel - scaled_plus(c_i, input.omega_i, c_j * input.omega_j).cross(n);
+    let v_n = dot(v_c, n);
+    let v_t = scaled_plus(-v_n, n, v_c);
     let normal_increment = normal_increment(k.normal, c.formed_distance, r);
     // the cracked law: compression only, Coulomb-capped shear, no moments (selects, no branches)
     let elastic_normal = preload + normal_increment;
@@ -374,20 +412,20 @@ pub fn bond_force_with<const ADVANCE: bool, const CRACKS: bool>(
     let elastic_normal = if crack.cracked { elastic_normal.max(0.0) } else { elastic_normal };
     let keep_moments = if crack.cracked { 0.0 } else { 1.0 };
     let damping = if open { [0.0, 0.0] } else { damping };
-    let f_n = elastic_normal - damping[0] * v_n;
+    let f_n = fma(-damping[0], v_n, elastic_normal);
     if ADVANCE {
-        shear -= to_frame(k.shear * v_t * dt);
+        // the tangential motion's components (`to_frame` of `v_t` is that of `v_c`)
+        shear = scaled_plus_2(-(k.shear * dt), to_frame(v_c), shear);
         let w = input.omega_i - input.omega_j;
-        let w_n = w.dot(n);
-        twist -= k.twisting * w_n * dt;
-        bending -= to_frame(k.bending * (w - w_n * n) * dt);
+        twist = fma(-(k.twisting * dt), dot(w, n), twist);
+        bending = scaled_plus_2(-(k.bending * dt), to_frame(w), bending);
         twist *= keep_moments;
         bending *= keep_moments;
     }
     // Coulomb on the crack, as the engine's Hertz–Mindlin (LIGGGHTS): the elastic part tested
     // against μ|F_n|; sliding, the spring is scaled onto the cone and carries no damping
     let cap = crack.friction * f_n.abs();
-    let length = shear.length();
+    let length = length_2(shear);
     let sliding = crack.cracked && length > cap;
     let shear_sliding = shear * if length > 0.0 { cap / length } else { 0.0 };
     if ADVANCE {
@@ -397,17 +435,17 @@ pub fn bond_force_with<const ADVANCE: bool, const CRACKS: bool>(
     let f_t = if sliding {
         to_world(c.preload_shear + shear_sliding)
     } else {
-        to_world(c.preload_shear + shear) - damping[1] * v_t
+        scaled_plus(-damping[1], v_t, to_world(c.preload_shear + shear))
     };
     let arm = n.cross(f_t);
-    let moment = (twist * n + to_world(bending)) * keep_moments;
+    let moment = scaled_plus(twist, n, to_world(bending)) * keep_moments;
     BondOutput {
-        force_on_i: f_n * n + f_t,
-        torque_on_i: -c_i * arm + moment,
-        torque_on_j: -c_j * arm - moment,
+        force_on_i: scaled_plus(f_n, n, f_t),
+        torque_on_i: scaled_plus(-c_i, arm, moment),
+        torque_on_j: scaled_plus(-c_j, arm, -moment),
         normal_force: f_n,
         c_i: if open { 0.0 } else { c_i },
-        loads: [normal_increment, length, twist.abs(), bending.length()],
+        loads: [normal_increment, length, twist.abs(), length_2(bending)],
     }
 }
 
