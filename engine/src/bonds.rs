@@ -258,22 +258,28 @@ pub struct Bonds {
     /// the bond stays in the pair loop with its cracked law; its failure is in `broken`
     #[serde(default)]
     pub cracked: Vec<bool>,
-    pub stiffness: Vec<BondStiffness>,
-    /// viscous `(γ_n, γ_s)`, kg/s
-    pub damping: Vec<[f64; 2]>,
+    /// normal, shear (N/m), twisting and bending (N·m/rad) stiffness, one array per mode
+    /// ([`stiffness_of`](Self::stiffness_of) for one bond's). The constants the pair loop
+    /// reads every step are stored one array per component, as the states are, so that it
+    /// copies a run's into its lanes with vector moves (README "Cost").
+    pub stiffness: [Vec<f64>; 4],
+    /// viscous `γ_n`, `γ_s`, kg/s
+    pub damping: [Vec<f64>; 2],
     /// direct-contact normal force when the cement set, N
     pub preload: Vec<f64>,
     /// centre distance when the cement set, m (the normal force is `k_n (r_0 − r)`)
     pub formed_distance: Vec<f64>,
     /// the direct contact's tangential force on the owner when the cement set, N, along the
-    /// bond frame's tangent axes (constant: it turns with the pair; zero once cracked)
-    pub preload_shear: Vec<DVec2>,
+    /// bond frame's tangent axes (constant: it turns with the pair; zero once cracked), its
+    /// x and y components
+    pub preload_shear: [Vec<f64>; 2],
     /// the dynamic state, as seen from the owner (`owner_is_lo`), one array per component
     pub state: BondStates,
     pub points: Vec<YieldPoints>,
     /// bound coefficients of the yield check (`contact_laws::yield_check::screening_coefficients`),
-    /// each rounded up to an `f32` ([`f32_at_least`]: the bound stays a bound, in half the bytes)
-    pub screen: Vec<[f32; 4]>,
+    /// each rounded up to an `f32` ([`f32_at_least`]: the bound stays a bound, in half the bytes),
+    /// one array per load (normal, shear, twist, bending)
+    pub screen: [Vec<f32>; 4],
     pub geometry: Vec<BondGeometry>,
     pub cements: Vec<Cement>,
     /// every bond that broke, in the order it broke
@@ -302,19 +308,34 @@ impl Bonds {
             Crack::INTACT
         };
         BondConstants {
-            stiffness: self.stiffness[b],
+            stiffness: self.stiffness_of(b),
             preload: self.preload[b],
-            preload_shear: self.preload_shear[b],
+            preload_shear: self.preload_shear_of(b),
             formed_distance: self.formed_distance[b],
-            damping: self.damping[b],
+            damping: [self.damping[0][b], self.damping[1][b]],
             crack,
         }
+    }
+
+    /// Bond `b`'s stiffnesses.
+    pub fn stiffness_of(&self, b: usize) -> BondStiffness {
+        let k = &self.stiffness;
+        BondStiffness { normal: k[0][b], shear: k[1][b], twisting: k[2][b], bending: k[3][b] }
+    }
+
+    /// Bond `b`'s preload shear, along its frame's tangent axes.
+    pub fn preload_shear_of(&self, b: usize) -> DVec2 {
+        DVec2::new(self.preload_shear[0][b], self.preload_shear[1][b])
+    }
+
+    fn set_preload_shear(&mut self, b: usize, f: DVec2) {
+        (self.preload_shear[0][b], self.preload_shear[1][b]) = (f.x, f.y);
     }
 
     /// The normal force increment bond `b`'s cement carries at centre distance `r`, N
     /// (compression positive; [`normal_increment`]).
     pub fn normal_increment(&self, b: usize, r: f64) -> f64 {
-        normal_increment(self.stiffness[b].normal, self.formed_distance[b], r)
+        normal_increment(self.stiffness[0][b], self.formed_distance[b], r)
     }
 
     /// Bond `b`'s cement yielded and stays as cracked cement.
@@ -362,15 +383,23 @@ impl Bonds {
             self.alive.push(true);
             self.cracked.resize(self.key.len() - 1, false);
             self.cracked.push(false);
-            self.stiffness.push(b.stiffness);
-            self.damping.push(b.damping);
+            for (column, k) in self.stiffness.iter_mut().zip(b.stiffness.as_array()) {
+                column.push(k);
+            }
+            for (column, g) in self.damping.iter_mut().zip(b.damping) {
+                column.push(g);
+            }
             self.preload.push(b.preload);
             self.formed_distance.push(d.length());
             let state = BondState::at_rest(d.normalize());
-            self.preload_shear.push(state.to_frame(seen_from_lo(b.preload_shear)));
+            let preload_shear = state.to_frame(seen_from_lo(b.preload_shear));
+            self.preload_shear[0].push(preload_shear.x);
+            self.preload_shear[1].push(preload_shear.y);
             self.state.push(&state);
             self.points.push(b.points);
-            self.screen.push(screen);
+            for (column, a) in self.screen.iter_mut().zip(screen) {
+                column.push(a);
+            }
             self.geometry.push(b.geometry);
         }
         Ok(())
@@ -412,10 +441,11 @@ impl Bonds {
         let n = ids.len();
         self.cracked.resize(self.key.len(), false); // checkpoints from before cracked cement
         let mut placed: Vec<(u32, usize, bool)> = Vec::with_capacity(self.key.len());
-        for (b, k) in self.key.iter().enumerate() {
+        for b in 0..self.key.len() {
             if !self.alive[b] {
                 continue;
             }
+            let k = self.key[b];
             let (lo, hi) = (index[&k.lo], index[&k.hi]);
             let (owner, partner, owner_is_lo) =
                 if owns(n, lo as usize, hi as usize) { (lo, hi, true) } else { (hi, lo, false) };
@@ -425,7 +455,7 @@ impl Bonds {
             if owner_is_lo != self.owner_is_lo[b] {
                 let flipped = self.state.get(b).flipped();
                 self.state.set(b, &flipped);
-                self.preload_shear[b] = flip_tangent(self.preload_shear[b]);
+                self.set_preload_shear(b, flip_tangent(self.preload_shear_of(b)));
                 self.owner_is_lo[b] = owner_is_lo;
             }
         }
@@ -435,14 +465,14 @@ impl Bonds {
             order.iter().map(|&i| v[i].clone()).collect()
         }
         self.key = take(&self.key, &order);
-        self.stiffness = take(&self.stiffness, &order);
-        self.damping = take(&self.damping, &order);
+        self.stiffness = self.stiffness.each_ref().map(|c| take(c, &order));
+        self.damping = self.damping.each_ref().map(|c| take(c, &order));
         self.preload = take(&self.preload, &order);
         self.formed_distance = take(&self.formed_distance, &order);
-        self.preload_shear = take(&self.preload_shear, &order);
+        self.preload_shear = self.preload_shear.each_ref().map(|c| take(c, &order));
         self.state = self.state.take(&order);
         self.points = take(&self.points, &order);
-        self.screen = take(&self.screen, &order);
+        self.screen = self.screen.each_ref().map(|c| take(c, &order));
         self.geometry = take(&self.geometry, &order);
         self.cracked = take(&self.cracked, &order);
         self.slot = placed.iter().map(|p| p.0).collect();
@@ -483,8 +513,8 @@ impl Bonds {
             self.cracked.resize(self.key.len(), false);
             self.cracked[b] = true;
             let mut s = self.state.get(b);
-            s.shear_force += self.preload_shear[b];
-            self.preload_shear[b] = DVec2::ZERO;
+            s.shear_force += self.preload_shear_of(b);
+            self.set_preload_shear(b, DVec2::ZERO);
             s.twisting_moment = 0.0;
             s.bending_moment = DVec2::ZERO;
             self.state.set(b, &s);
@@ -520,7 +550,7 @@ impl Bonds {
             n.contact_radius.push(g.contact_radius);
             n.cement_radius.push(g.cement_radius);
             n.gap.push(g.gap);
-            n.stiffness.push(self.stiffness[b].as_array());
+            n.stiffness.push(self.stiffness_of(b).as_array());
         }
         for e in &self.broken {
             n.ids.extend(e.ids);

@@ -288,7 +288,7 @@ pub fn bonded_network_critical_step(sim: &Simulation) -> f64 {
             continue;
         }
         let (Some(&i), Some(&j)) = (index.get(&b.key[k].lo), index.get(&b.key[k].hi)) else { continue };
-        let s = &b.stiffness[k];
+        let s = b.stiffness_of(k);
         let d = sim.cell.minimum_image(p.position[i] - p.position[j]).length();
         let delta = p.radius[i] + p.radius[j] - d;
         let (ci, cj) = ((p.radius[i] - 0.5 * delta).max(0.0), (p.radius[j] - 0.5 * delta).max(0.0));

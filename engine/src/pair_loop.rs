@@ -64,13 +64,16 @@ pub struct BondView<'a> {
     /// each bond's pair slot, and whether it is still in it (bonds are in slot order)
     pub slot: &'a [u32],
     pub alive: &'a [bool],
-    pub stiffness: &'a [BondStiffness],
-    pub damping: &'a [[f64; 2]],
+    /// [`Bonds`](crate::bonds::Bonds)' columns: stiffness (normal, shear, twisting, bending),
+    /// damping (normal, shear), preload, preload shear (x, y), distance at formation
+    pub stiffness: [&'a [f64]; 4],
+    pub damping: [&'a [f64]; 2],
     pub preload: &'a [f64],
-    pub preload_shear: &'a [glam::DVec2],
+    pub preload_shear: [&'a [f64]; 2],
     pub formed_distance: &'a [f64],
     pub points: &'a [YieldPoints],
-    pub screen: &'a [[f32; 4]],
+    /// the yield screen's coefficients (normal, shear, twist, bending)
+    pub screen: [&'a [f32]; 4],
     pub geometry: &'a [BondGeometry],
     pub cements: &'a [Cement],
     /// bonds whose cement cracked and stays ([`crate::bonds::Bonds::cracked`]; may be
@@ -313,17 +316,29 @@ impl PairLoop<'_> {
             assert_eq!(records.len(), history.len());
         }
         let mut batch = Batch::take();
+        // the grain arrays sliced to the particle count and the pair arrays to the pair count:
+        // one bounds check per index covers every array read with it
+        let grains = self.position.len();
+        let (position, velocity, spin, radius) = (
+            &self.position[..grains],
+            &self.velocity[..grains],
+            &self.angular_velocity[..grains],
+            &self.radius[..grains],
+        );
+        let pairs = self.partner.len();
+        let (partner, image, damping) = (&self.partner[..pairs], &self.image[..pairs], &self.damping[..pairs]);
+        let bond_of_pair = if BONDS { &self.bonds.of_pair[..pairs] } else { &[][..] };
         // the particle whose own pairs are being summed, and its sums
         let mut sums = OwnerSums::NONE;
         for i in particles {
-            let (x_i, v_i, w_i, r_i) = (self.position[i], self.velocity[i], self.angular_velocity[i], self.radius[i]);
+            let (x_i, v_i, w_i, r_i) = (position[i], velocity[i], spin[i], radius[i]);
             for k in self.first[i] as usize..self.first[i + 1] as usize {
-                let j = self.partner[k] as usize;
-                if BONDS && self.bonds.of_pair[k] != NO_BOND {
+                let j = partner[k] as usize;
+                if BONDS && bond_of_pair[k] != NO_BOND {
                     continue; // a bonded pair: the bond loop below
                 }
-                let d = x_i - self.position[j] - self.shifts.of(self.image[k]);
-                let r_j = self.radius[j];
+                let d = x_i - position[j] - self.shifts.of(image[k]);
+                let r_j = radius[j];
                 let radius_sum = r_i + r_j;
                 let xi = &mut history[k - pair0];
                 if d.length_squared() >= radius_sum * radius_sum {
@@ -341,13 +356,13 @@ impl PairLoop<'_> {
                 batch.owner[b] = i as u32;
                 batch.d.set(b, d);
                 // relative velocity including the affine field across periodic images
-                batch.v_rel.set(b, v_i - self.velocity[j] + self.strain_rate.apply(d));
+                batch.v_rel.set(b, v_i - velocity[j] + self.strain_rate.apply(d));
                 batch.omega_i.set(b, w_i);
-                batch.omega_j.set(b, self.angular_velocity[j]);
+                batch.omega_j.set(b, spin[j]);
                 batch.history.set(b, *xi);
                 batch.r_i[b] = r_i;
                 batch.r_j[b] = r_j;
-                let [damping_n, damping_t] = self.damping[k];
+                let [damping_n, damping_t] = damping[k];
                 batch.damping_n[b] = damping_n;
                 batch.damping_t[b] = damping_t;
                 batch.len += 1;
@@ -390,7 +405,7 @@ impl PairLoop<'_> {
         } else {
             batch.apply_law::<false>(&self.law, self.dt);
         }
-        for b in 0..batch.len {
+        for b in 0..batch.len.min(BATCH) {
             let (k, i) = (batch.pair[b] as usize, batch.owner[b] as usize);
             if i != sums.owner {
                 // SAFETY: forwarded contract
@@ -428,6 +443,8 @@ struct BondBatch {
     len: usize,
     /// the lane holds a bond still in its slot (false: broken this step or earlier, or past `len`)
     live: [bool; BOND_LANES],
+    /// every lane up to `len` is live (no bond broke in the run since the last rebuild)
+    all_live: bool,
     slot: [u32; BOND_LANES],
     owner: [u32; BOND_LANES],
     partner: [u32; BOND_LANES],
@@ -487,6 +504,7 @@ impl BondBatch {
         Box::new(BondBatch {
             len: 0,
             live: [false; BOND_LANES],
+            all_live: false,
             slot: [0; BOND_LANES],
             owner: [0; BOND_LANES],
             partner: [0; BOND_LANES],
@@ -516,30 +534,40 @@ impl BondBatch {
 
     /// Gather the pairs and constants of bonds `first..first + len` (`len ≤ BOND_LANES`); the
     /// lanes past `len` keep the harmless values of an earlier run and are not live.
+    ///
+    /// The grain arrays are sliced once to the particle count and the pair arrays to the pair
+    /// count, the bond arrays to the run: one bounds check per index then covers every array
+    /// read with it (≈ 20 instructions a bond fewer than a check per array, counted with
+    /// cachegrind: README "Cost").
     #[inline(always)]
     fn gather(&mut self, l: &PairLoop, first: usize, len: usize) {
+        let len = len.min(BOND_LANES);
         let v = &l.bonds;
         self.len = len;
-        for n in 0..BOND_LANES {
-            self.live[n] = false;
-        }
+        self.live = [false; BOND_LANES];
+        let grains = l.position.len();
+        let (position, velocity, spin, radius) =
+            (&l.position[..grains], &l.velocity[..grains], &l.angular_velocity[..grains], &l.radius[..grains]);
+        let pairs = l.partner.len();
+        let (owner, partner, image) = (&l.owner[..pairs], &l.partner[..pairs], &l.image[..pairs]);
+        let (slot, alive) = (&v.slot[first..first + len], &v.alive[first..first + len]);
+        self.all_live = !alive.contains(&false);
         for n in 0..len {
-            let b = first + n;
-            let k = v.slot[b] as usize;
-            let (i, j) = (l.owner[k] as usize, l.partner[k] as usize);
-            let d = l.position[i] - l.position[j] - l.shifts.of(l.image[k]);
+            let k = slot[n] as usize;
+            let (i, j) = (owner[k] as usize, partner[k] as usize);
+            let d = position[i] - position[j] - l.shifts.of(image[k]);
             // a bond broken since the last rebuild keeps its slot number, but the slot is no
             // longer its pair's bond: the lane is computed (harmlessly) and ignored
-            self.live[n] = v.alive[b];
+            self.live[n] = alive[n];
             self.slot[n] = k as u32;
             self.owner[n] = i as u32;
             self.partner[n] = j as u32;
             self.d.set(n, d);
-            self.v_rel.set(n, l.velocity[i] - l.velocity[j] + l.strain_rate.apply(d));
-            self.omega_i.set(n, l.angular_velocity[i]);
-            self.omega_j.set(n, l.angular_velocity[j]);
-            self.r_i[n] = l.radius[i];
-            self.r_j[n] = l.radius[j];
+            self.v_rel.set(n, velocity[i] - velocity[j] + l.strain_rate.apply(d));
+            self.omega_i.set(n, spin[i]);
+            self.omega_j.set(n, spin[j]);
+            self.r_i[n] = radius[i];
+            self.r_j[n] = radius[j];
         }
         if len == BOND_LANES {
             self.gather_constants(v, first, BOND_LANES); // a fixed trip count, no bounds checks
@@ -548,27 +576,32 @@ impl BondBatch {
         }
     }
 
-    /// The constants of bonds `first..first + len` into the first `len` lanes: one loop per
-    /// array over its contiguous run (the bonds are consecutive), apart from the grains' gather,
-    /// so that it needs few registers and no bounds checks (≈ 24 instructions a bond fewer than
-    /// the per-lane copy, counted with cachegrind: README "Cost").
+    /// The constants of bonds `first..first + len` into the first `len` lanes: a contiguous
+    /// copy per column (vector moves for a full run).
     #[inline(always)]
     fn gather_constants(&mut self, v: &BondView, first: usize, len: usize) {
         assert!(len <= BOND_LANES);
-        let run = first..first + len;
-        for (n, s) in v.stiffness[run.clone()].iter().enumerate() {
-            (self.k[0][n], self.k[1][n], self.k[2][n], self.k[3][n]) = (s.normal, s.shear, s.twisting, s.bending);
+        #[inline(always)]
+        fn copy<T: Copy>(to: &mut [T; BOND_LANES], from: &[T], first: usize, len: usize) {
+            if len == BOND_LANES {
+                *to = from[first..first + BOND_LANES].try_into().expect("BOND_LANES entries");
+            } else {
+                to[..len].copy_from_slice(&from[first..first + len]);
+            }
         }
-        for (n, d) in v.damping[run.clone()].iter().enumerate() {
-            (self.damping[0][n], self.damping[1][n]) = (d[0], d[1]);
+        for (to, from) in self.k.iter_mut().zip(v.stiffness) {
+            copy(to, from, first, len);
         }
-        self.preload[..len].copy_from_slice(&v.preload[run.clone()]);
-        for (n, f) in v.preload_shear[run.clone()].iter().enumerate() {
-            (self.preload_shear[0][n], self.preload_shear[1][n]) = (f.x, f.y);
+        for (to, from) in self.damping.iter_mut().zip(v.damping) {
+            copy(to, from, first, len);
         }
-        self.formed_distance[..len].copy_from_slice(&v.formed_distance[run.clone()]);
-        for (n, a) in v.screen[run.clone()].iter().enumerate() {
-            (self.screen[0][n], self.screen[1][n], self.screen[2][n], self.screen[3][n]) = (a[0], a[1], a[2], a[3]);
+        copy(&mut self.preload, v.preload, first, len);
+        for (to, from) in self.preload_shear.iter_mut().zip(v.preload_shear) {
+            copy(to, from, first, len);
+        }
+        copy(&mut self.formed_distance, v.formed_distance, first, len);
+        for (to, from) in self.screen.iter_mut().zip(v.screen) {
+            copy(to, from, first, len);
         }
         // cracked cement (`cracked` may be shorter than the bonds: missing entries are intact)
         let known = v.cracked.len().clamp(first, first + len) - first;
@@ -748,11 +781,13 @@ impl PairLoop<'_> {
             }
             batch.run_law(self.dt, self.update_history);
             if self.update_history {
-                for n in 0..len {
-                    if batch.live[n] {
-                        continue;
+                if !batch.all_live {
+                    for n in 0..len {
+                        if batch.live[n] {
+                            continue;
+                        }
+                        batch.state.set(n, &states.get(at + n)); // a bond no longer in its slot keeps its state
                     }
-                    batch.state.set(n, &states.get(at + n)); // a bond no longer in its slot keeps its state
                 }
                 batch.store_states(&mut states, at, len);
             }
@@ -783,7 +818,9 @@ impl PairLoop<'_> {
         out: &SharedForces<'_>,
     ) {
         let v = &self.bonds;
-        for b in 0..batch.len {
+        // read once: the compiler cannot tell that the force writes below leave it unchanged
+        let check_yield = self.update_history;
+        for b in 0..batch.len.min(BOND_LANES) {
             if !batch.live[b] {
                 continue;
             }
@@ -801,7 +838,7 @@ impl PairLoop<'_> {
             if RECORD {
                 records[batch.slot[b] as usize - pair0] = PairRecord { force_on_i: f, lever_i: batch.c_i[b] };
             }
-            if !self.update_history || batch.cracked[b] {
+            if !check_yield || batch.cracked[b] {
                 continue; // no yield check on set-up calls, nor for cement that failed already
             }
             if batch.screen_bound[b] < 1.0 {
@@ -848,12 +885,14 @@ fn prefetch_run(l: &PairLoop, states: &BondStatesMut<'_>, bond_base: usize, at: 
         }
         let b = bond_base + at;
         let v = &l.bonds;
-        lines(v.stiffness, b, BOND_LANES);
-        lines(v.screen, b, BOND_LANES);
-        lines(v.damping, b, BOND_LANES);
+        for c in v.stiffness.iter().chain(&v.damping).chain(&v.preload_shear) {
+            lines(c, b, BOND_LANES);
+        }
+        for c in &v.screen {
+            lines(c, b, BOND_LANES);
+        }
         lines(v.preload, b, BOND_LANES);
         lines(v.formed_distance, b, BOND_LANES);
-        lines(v.preload_shear, b, BOND_LANES);
         lines(v.slot, b, BOND_LANES);
     }
 }

@@ -248,7 +248,7 @@ pub fn uniform_strain_stress_change(base: &Simulation, gradient: &VelocityGradie
         let f_t = f - f_n * n;
         let b = nl.bond.get(k).copied().unwrap_or(NO_BOND);
         let df = if b != NO_BOND {
-            let s = &base.bonds.stiffness[b as usize];
+            let s = base.bonds.stiffness_of(b as usize);
             let d_fn = -s.normal * dr;
             let d_t = dd - n * dr;
             // cracked cement at its Coulomb cap and loading further slides, as a Hertz contact

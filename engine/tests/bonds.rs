@@ -257,7 +257,7 @@ fn bonds_break_at_the_predicted_load_and_place() {
             if mode == Mode::Normal {
                 assert_eq!(place, paper, "{kind:?} Gc = {}: the paper's prediction (3)", cement.shear_modulus);
             }
-            let k = sim.bonds.stiffness[0].as_array();
+            let k = sim.bonds.stiffness_of(0).as_array();
             let dt = sim.dt;
             // increments of 0.1% of the breaking load
             let step = 1e-3 * load / k[Mode::ALL.iter().position(|x| *x == mode).unwrap()];
@@ -411,7 +411,7 @@ fn a_bonded_pair_conserves_energy_without_damping() {
         let e0 = energy(&sim);
         // the energy that oscillates: the kinetic energy and the preload's work to the new
         // equilibrium r0 + P/k_n
-        let k = sim.bonds.stiffness[0].normal;
+        let k = sim.bonds.stiffness_of(0).normal;
         let kinetic0 = sim.measures().kinetic_energy + 0.5 * sim.bonds.preload[0].powi(2) / k;
         let mut worst: f64 = 0.0;
         let steps = (2e-5 / dt) as usize;

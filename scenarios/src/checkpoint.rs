@@ -18,7 +18,8 @@ pub const MAGIC: &[u8; 8] = b"CEMDEMCK";
 /// (`Bonds::cracked`, `Cement::after_failure`), `cracked_bonds` in measures and curve points.
 /// 3: bond states in columns. 4: the bond's normal force telescoped from `Bonds::formed_distance`
 /// (no normal-force or distance state). 5: moduli records' theory with solved `S_n`, `S_t`.
-pub const FORMAT_VERSION: u32 = 5;
+/// 6: bond stiffness, damping, preload shear and yield-screen coefficients in columns.
+pub const FORMAT_VERSION: u32 = 6;
 const HEADER: usize = 8 + 4 + 8 + 32;
 
 /// What a checkpoint holds.
