@@ -821,7 +821,7 @@ impl PairLoop<'_> {
         // read once: the compiler cannot tell that the force writes below leave it unchanged
         let check_yield = self.update_history;
         for b in 0..batch.len.min(BOND_LANES) {
-            if !batch.live[b] {
+            if !batch.all_live && !batch.live[b] {
                 continue;
             }
             let (i, j, bond) = (batch.owner[b] as usize, batch.partner[b] as usize, first + b);
@@ -838,10 +838,9 @@ impl PairLoop<'_> {
             if RECORD {
                 records[batch.slot[b] as usize - pair0] = PairRecord { force_on_i: f, lever_i: batch.c_i[b] };
             }
-            if !check_yield || batch.cracked[b] {
-                continue; // no yield check on set-up calls, nor for cement that failed already
-            }
-            if batch.screen_bound[b] < 1.0 {
+            // no yield check on set-up calls, where the bound shows no point can yield, nor for
+            // cement that failed already (tested last: the bound is below 1 for most bonds)
+            if !check_yield || batch.screen_bound[b] < 1.0 || batch.cracked[b] {
                 continue;
             }
             let l = [batch.loads[0][b], batch.loads[1][b], batch.loads[2][b], batch.loads[3][b]];
