@@ -287,11 +287,8 @@ impl PairLoop<'_> {
     ///
     /// The pairs are scanned in order (particle by particle, each particle's list in order);
     /// the touching ones fill a [`Batch`], the law runs on the whole batch in SIMD lanes, and
-    /// the forces are applied in the same order. With `BONDS`, a bonded pair (touching or
-    /// not) goes into a [`BondBatch`] instead, whose runs of [`BOND_LANES`] go through the
-    /// bond law as it fills ([`evaluate_bonds`](Self::evaluate_bonds)). Each particle sums its
-    /// own pairs locally (contacts and bonds apart) and adds the sums once; partners receive
-    /// their share at once. The order is the scan's, whatever the thread count.
+    /// the forces are applied in the same order. Each particle sums its own pairs locally
+    /// and adds the sum once; partners receive their share at once.
     ///
     /// # Safety
     /// While this runs, no other thread accesses the forces or torques of `particles` or of
