@@ -61,6 +61,9 @@ pub struct PairLoop<'a> {
 #[derive(Clone, Copy, Default)]
 pub struct BondView<'a> {
     pub of_pair: &'a [u32],
+    /// each bond's pair slot, and whether it is still in it (bonds are in slot order)
+    pub slot: &'a [u32],
+    pub alive: &'a [bool],
     /// [`Bonds`](crate::bonds::Bonds)' columns: stiffness (normal, shear, twisting, bending),
     /// damping (normal, shear), preload, preload shear (x, y), distance at formation
     pub stiffness: [&'a [f64]; 4],
@@ -325,49 +328,16 @@ impl PairLoop<'_> {
         let pairs = self.partner.len();
         let (partner, image, damping) = (&self.partner[..pairs], &self.image[..pairs], &self.damping[..pairs]);
         let bond_of_pair = if BONDS { &self.bonds.of_pair[..pairs] } else { &[][..] };
-        let mut bond_batch = if BONDS { Some(BondBatch::take()) } else { None };
-        let mut bond_states = bond_states;
-        // the particle whose own pairs are being summed, and its sums (the bonds' apart)
+        // the particle whose own pairs are being summed, and its sums
         let mut sums = OwnerSums::NONE;
-        let mut bond_sums = OwnerSums::NONE;
         for i in particles {
             let (x_i, v_i, w_i, r_i) = (position[i], velocity[i], spin[i], radius[i]);
             for k in self.first[i] as usize..self.first[i + 1] as usize {
                 let j = partner[k] as usize;
-                let d = x_i - position[j] - self.shifts.of(image[k]);
                 if BONDS && bond_of_pair[k] != NO_BOND {
-                    // a bonded pair: into the bond batch, whose runs go through the bond law
-                    let bonds = bond_batch.as_mut().expect("a bond batch with BONDS");
-                    let v_rel = v_i - velocity[j] + self.strain_rate.apply(d);
-                    bonds.push(BondLane {
-                        pair: k,
-                        bond: bond_of_pair[k],
-                        owner: i,
-                        partner: j,
-                        d,
-                        v_rel,
-                        omega_i: w_i,
-                        omega_j: spin[j],
-                        r_i,
-                        r_j: radius[j],
-                    });
-                    if bonds.len == BOND_LANES {
-                        // SAFETY: forwarded contract
-                        unsafe {
-                            self.evaluate_bonds::<RECORD>(
-                                bonds,
-                                &mut bond_states,
-                                bond_base,
-                                pair0,
-                                &mut bond_sums,
-                                records,
-                                yielded,
-                                out,
-                            )
-                        };
-                    }
-                    continue;
+                    continue; // a bonded pair: the bond loop below
                 }
+                let d = x_i - position[j] - self.shifts.of(image[k]);
                 let r_j = radius[j];
                 let radius_sum = r_i + r_j;
                 let xi = &mut history[k - pair0];
@@ -406,19 +376,8 @@ impl PairLoop<'_> {
         unsafe {
             self.evaluate::<RECORD, ROLLING>(&mut batch, &mut sums, pair0, history, records, out);
             sums.flush(out);
-            if let Some(mut bonds) = bond_batch {
-                self.evaluate_bonds::<RECORD>(
-                    &mut bonds,
-                    &mut bond_states,
-                    bond_base,
-                    pair0,
-                    &mut bond_sums,
-                    records,
-                    yielded,
-                    out,
-                );
-                bond_sums.flush(out);
-                BondBatch::give_back(bonds);
+            if BONDS {
+                self.evaluate_bonds::<RECORD>(bond_states, bond_base, pair0, records, yielded, out);
             }
         }
         Batch::give_back(batch);
@@ -476,17 +435,17 @@ impl PairLoop<'_> {
     }
 }
 
-/// The pair data of a run of bonded pairs (up to [`BOND_LANES`], in slot order, as the scan
-/// finds them), in structure-of-arrays lanes (as [`Batch`] for Hertz–Mindlin): the pair's
-/// motion and the bond's constants; then the law's output. The constants and the states come
-/// from [`Bonds`](crate::bonds::Bonds)' columns by contiguous copies when the run's bonds are
-/// consecutive (all but runs with a bond broken since the last rebuild). Lanes past `len` hold
-/// the harmless values of an earlier run (or of [`new`](Self::new)).
+/// The pair data of a run of consecutive bonds (up to [`BOND_LANES`]), in structure-of-arrays
+/// lanes (as [`Batch`] for Hertz–Mindlin): the pair's motion and the bond's constants; then the
+/// law's output. The bonds' states come from [`Bonds::state`](crate::bonds::Bonds::state)'s
+/// columns by contiguous copies (no gather).
 struct BondBatch {
     len: usize,
+    /// the lane holds a bond still in its slot (false: broken this step or earlier, or past `len`)
+    live: [bool; BOND_LANES],
+    /// every lane up to `len` is live (no bond broke in the run since the last rebuild)
+    all_live: bool,
     slot: [u32; BOND_LANES],
-    /// the lane's bond (an index into [`Bonds`](crate::bonds::Bonds)' arrays; increasing)
-    bond: [u32; BOND_LANES],
     owner: [u32; BOND_LANES],
     partner: [u32; BOND_LANES],
     d: Lanes3<BOND_LANES>,
@@ -529,26 +488,10 @@ fn idle_state() -> BondState {
     BondState::at_rest(DVec3::X)
 }
 
-/// One bonded pair as the scan finds it.
-struct BondLane {
-    pair: usize,
-    bond: u32,
-    owner: usize,
-    partner: usize,
-    d: DVec3,
-    v_rel: DVec3,
-    omega_i: DVec3,
-    omega_j: DVec3,
-    r_i: f64,
-    r_j: f64,
-}
-
 impl BondBatch {
     /// This thread's batch (allocated on first use).
     fn take() -> Box<Self> {
-        let mut b = BOND_BATCH.with(|c| c.borrow_mut().take()).unwrap_or_else(Self::new);
-        b.len = 0;
-        b
+        BOND_BATCH.with(|c| c.borrow_mut().take()).unwrap_or_else(Self::new)
     }
 
     fn give_back(b: Box<Self>) {
@@ -560,8 +503,9 @@ impl BondBatch {
         // lanes past `len` hold harmless values (a unit separation along x)
         Box::new(BondBatch {
             len: 0,
+            live: [false; BOND_LANES],
+            all_live: false,
             slot: [0; BOND_LANES],
-            bond: [0; BOND_LANES],
             owner: [0; BOND_LANES],
             partner: [0; BOND_LANES],
             d: x,
@@ -588,39 +532,48 @@ impl BondBatch {
         })
     }
 
-    /// A bonded pair into the next lane (the caller evaluates the batch when it is full).
+    /// Gather the pairs and constants of bonds `first..first + len` (`len ≤ BOND_LANES`); the
+    /// lanes past `len` keep the harmless values of an earlier run and are not live.
+    ///
+    /// The grain arrays are sliced once to the particle count and the pair arrays to the pair
+    /// count, the bond arrays to the run: one bounds check per index then covers every array
+    /// read with it (≈ 20 instructions a bond fewer than a check per array, counted with
+    /// cachegrind: README "Cost").
     #[inline(always)]
-    fn push(&mut self, lane: BondLane) {
-        let n = self.len.min(BOND_LANES - 1);
-        self.slot[n] = lane.pair as u32;
-        self.bond[n] = lane.bond;
-        self.owner[n] = lane.owner as u32;
-        self.partner[n] = lane.partner as u32;
-        self.d.set(n, lane.d);
-        self.v_rel.set(n, lane.v_rel);
-        self.omega_i.set(n, lane.omega_i);
-        self.omega_j.set(n, lane.omega_j);
-        self.r_i[n] = lane.r_i;
-        self.r_j[n] = lane.r_j;
-        self.len = n + 1;
-    }
-
-    /// The constants of bond `b` into lane `n` (a run whose bonds are not consecutive: a bond
-    /// between them broke since the last rebuild).
-    fn gather_constants_of_lane(&mut self, v: &BondView, n: usize, b: usize) {
-        for m in 0..4 {
-            self.k[m][n] = v.stiffness[m][b];
-            self.screen[m][n] = v.screen[m][b];
+    fn gather(&mut self, l: &PairLoop, first: usize, len: usize) {
+        let len = len.min(BOND_LANES);
+        let v = &l.bonds;
+        self.len = len;
+        self.live = [false; BOND_LANES];
+        let grains = l.position.len();
+        let (position, velocity, spin, radius) =
+            (&l.position[..grains], &l.velocity[..grains], &l.angular_velocity[..grains], &l.radius[..grains]);
+        let pairs = l.partner.len();
+        let (owner, partner, image) = (&l.owner[..pairs], &l.partner[..pairs], &l.image[..pairs]);
+        let (slot, alive) = (&v.slot[first..first + len], &v.alive[first..first + len]);
+        self.all_live = !alive.contains(&false);
+        for n in 0..len {
+            let k = slot[n] as usize;
+            let (i, j) = (owner[k] as usize, partner[k] as usize);
+            let d = position[i] - position[j] - l.shifts.of(image[k]);
+            // a bond broken since the last rebuild keeps its slot number, but the slot is no
+            // longer its pair's bond: the lane is computed (harmlessly) and ignored
+            self.live[n] = alive[n];
+            self.slot[n] = k as u32;
+            self.owner[n] = i as u32;
+            self.partner[n] = j as u32;
+            self.d.set(n, d);
+            self.v_rel.set(n, velocity[i] - velocity[j] + l.strain_rate.apply(d));
+            self.omega_i.set(n, spin[i]);
+            self.omega_j.set(n, spin[j]);
+            self.r_i[n] = radius[i];
+            self.r_j[n] = radius[j];
         }
-        for m in 0..2 {
-            self.damping[m][n] = v.damping[m][b];
-            self.preload_shear[m][n] = v.preload_shear[m][b];
+        if len == BOND_LANES {
+            self.gather_constants(v, first, BOND_LANES); // a fixed trip count, no bounds checks
+        } else {
+            self.gather_constants(v, first, len);
         }
-        self.preload[n] = v.preload[b];
-        self.formed_distance[n] = v.formed_distance[b];
-        self.cracked[n] = v.cracked.get(b).copied().unwrap_or(false);
-        self.crack_friction[n] =
-            if self.cracked[n] { v.cements[v.geometry[b].cement as usize].after_failure.crack_friction() } else { 0.0 };
     }
 
     /// The constants of bonds `first..first + len` into the first `len` lanes: a contiguous
@@ -752,7 +705,10 @@ impl BondBatch {
 
     /// The law lane by lane with the general rotation (a run with a fast spin).
     fn apply_law_scalar(&mut self, dt: f64, advance: bool) {
-        for b in 0..self.len.min(BOND_LANES) {
+        for b in 0..self.len {
+            if !self.live[b] {
+                continue;
+            }
             let input = self.input(b);
             let mut state = self.state.get(b);
             let o = bond_force(&mut state, &self.constants(b), &input, dt, advance);
@@ -761,7 +717,7 @@ impl BondBatch {
         }
     }
 
-    /// The law on the lanes: vectorised when every spin is small (lanes past `len`
+    /// The law on the lanes: vectorised when every spin is small (lanes that are not live
     /// included: their pairs are real and finite).
     ///
     /// Not inlined on purpose: as a function of its own the batch is a `&mut` argument, which
@@ -788,12 +744,10 @@ impl BondBatch {
 }
 
 impl PairLoop<'_> {
-    /// The run of bonded pairs in `batch` (gathered by the scan of [`run_block`](Self::run_block),
-    /// in slot order; `states` are bonds `bond_base..`): their constants and states copied into
-    /// the lanes (contiguous copies, unless a bond between them broke since the last rebuild),
-    /// the law applied, the states written back, their forces applied to both grains (the
-    /// owners' summed in `sums`), and the yield check of each cement (on steps that advance
-    /// the state; a cheap bound first, the full check only where it reaches 1). Empties it.
+    /// The bonds of a block (`states` are bonds `bond_base..`, in slot order), in runs of
+    /// [`BOND_LANES`]: gathered, the law applied to their states in place, their forces applied
+    /// to both grains, and the yield check of each cement (on steps that advance the state; a
+    /// cheap bound first, the full check only where it reaches 1).
     ///
     /// # Safety
     /// As [`run_block`](Self::run_block).
@@ -801,54 +755,49 @@ impl PairLoop<'_> {
     #[allow(clippy::too_many_arguments)]
     unsafe fn evaluate_bonds<const RECORD: bool>(
         &self,
-        batch: &mut BondBatch,
-        states: &mut BondStatesMut<'_>,
+        mut states: BondStatesMut<'_>,
         bond_base: usize,
         pair0: usize,
-        sums: &mut OwnerSums,
         records: &mut [PairRecord],
         yielded: &mut Vec<YieldEvent>,
         out: &SharedForces<'_>,
     ) {
-        let len = batch.len.min(BOND_LANES);
-        if len == 0 {
+        let count = states.len();
+        if count == 0 {
             return;
         }
-        let first = batch.bond[0] as usize;
-        let at = first - bond_base;
-        // bonds in slot order: the run is consecutive unless a bond in it broke
-        let consecutive = batch.bond[len - 1] as usize == first + len - 1;
-        prefetch_run(self, states, bond_base, at + PREFETCH_AHEAD, states.len());
-        if consecutive {
-            if len == BOND_LANES {
-                batch.gather_constants(&self.bonds, first, BOND_LANES); // a fixed trip count
-            } else {
-                batch.gather_constants(&self.bonds, first, len);
+        let mut batch = BondBatch::take();
+        // the owner's own bonds are summed locally, as its contacts are (bonds are in slot
+        // order, so an owner's bonds are consecutive)
+        let mut sums = OwnerSums::NONE;
+        let mut at = 0;
+        while at < count {
+            let len = (count - at).min(BOND_LANES);
+            prefetch_run(self, &states, bond_base, at + PREFETCH_AHEAD, count);
+            batch.gather(self, bond_base + at, len);
+            batch.load_states(&states, at, len);
+            for n in len..BOND_LANES {
+                batch.state.set(n, &idle_state()); // the block's last run: idle lanes
             }
-            batch.load_states(states, at, len);
-        } else {
-            for n in 0..len {
-                let b = batch.bond[n] as usize;
-                batch.gather_constants_of_lane(&self.bonds, n, b);
-                batch.state.set(n, &states.get(b - bond_base));
-            }
-        }
-        for n in len..BOND_LANES {
-            batch.state.set(n, &idle_state()); // the block's last run: idle lanes
-        }
-        batch.run_law(self.dt, self.update_history);
-        if self.update_history {
-            if consecutive {
-                batch.store_states(states, at, len);
-            } else {
-                for n in 0..len {
-                    states.set(batch.bond[n] as usize - bond_base, &batch.state.get(n));
+            batch.run_law(self.dt, self.update_history);
+            if self.update_history {
+                if !batch.all_live {
+                    for n in 0..len {
+                        if batch.live[n] {
+                            continue;
+                        }
+                        batch.state.set(n, &states.get(at + n)); // a bond no longer in its slot keeps its state
+                    }
                 }
+                batch.store_states(&mut states, at, len);
             }
+            // SAFETY: forwarded contract
+            unsafe { self.apply_bonds::<RECORD>(&batch, bond_base + at, pair0, &mut sums, records, yielded, out) };
+            at += len;
         }
         // SAFETY: forwarded contract
-        unsafe { self.apply_bonds::<RECORD>(batch, pair0, sums, records, yielded, out) };
-        batch.len = 0;
+        unsafe { sums.flush(out) };
+        BondBatch::give_back(batch);
     }
 
     /// The forces of a run's live bonds on both grains, their records, and their cements'
@@ -861,6 +810,7 @@ impl PairLoop<'_> {
     unsafe fn apply_bonds<const RECORD: bool>(
         &self,
         batch: &BondBatch,
+        first: usize,
         pair0: usize,
         sums: &mut OwnerSums,
         records: &mut [PairRecord],
@@ -871,7 +821,10 @@ impl PairLoop<'_> {
         // read once: the compiler cannot tell that the force writes below leave it unchanged
         let check_yield = self.update_history;
         for b in 0..batch.len.min(BOND_LANES) {
-            let (i, j, bond) = (batch.owner[b] as usize, batch.partner[b] as usize, batch.bond[b] as usize);
+            if !batch.all_live && !batch.live[b] {
+                continue;
+            }
+            let (i, j, bond) = (batch.owner[b] as usize, batch.partner[b] as usize, first + b);
             let f = batch.force_on_i.get(b);
             if i != sums.owner {
                 // SAFETY: forwarded contract
@@ -939,6 +892,7 @@ fn prefetch_run(l: &PairLoop, states: &BondStatesMut<'_>, bond_base: usize, at: 
         }
         lines(v.preload, b, BOND_LANES);
         lines(v.formed_distance, b, BOND_LANES);
+        lines(v.slot, b, BOND_LANES);
     }
 }
 
@@ -982,6 +936,7 @@ mod tests {
         for n in 0..BOND_LANES {
             let r = 1e-4;
             let d = unit().normalize() * r * (2.0 + 0.02 * unit().x);
+            batch.live[n] = true;
             batch.d.set(n, d);
             batch.v_rel.set(n, unit() * 1e-2);
             batch.omega_i.set(n, unit() * spin / dt);

@@ -628,6 +628,8 @@ impl Simulation {
             rolling_friction: self.options.rolling_friction,
             bonds: BondView {
                 of_pair: &nl.bond,
+                slot: &bonds.slot,
+                alive: &bonds.alive,
                 stiffness: bonds.stiffness.each_ref().map(Vec::as_slice),
                 damping: bonds.damping.each_ref().map(Vec::as_slice),
                 preload: &bonds.preload,
