@@ -283,7 +283,38 @@ impl Batch {
     }
 }
 
+/// The grain arrays sliced to one length (the particle count) and the pair arrays to another
+/// (the pair count): one bounds check per index then covers every array read with it (a
+/// check per array, as plain indexing gives, cost ≈ 25 instructions a bond and 1.5 a pair:
+/// cachegrind, README "Cost").
+struct Checked<'a> {
+    position: &'a [DVec3],
+    velocity: &'a [DVec3],
+    spin: &'a [DVec3],
+    radius: &'a [f64],
+    owner: &'a [u32],
+    partner: &'a [u32],
+    image: &'a [PeriodicImage],
+    damping: &'a [[f64; 2]],
+}
+
 impl PairLoop<'_> {
+    /// The grain and pair arrays as [`Checked`] slices.
+    #[inline(always)]
+    fn checked(&self) -> Checked<'_> {
+        let (grains, pairs) = (self.position.len(), self.partner.len());
+        Checked {
+            position: &self.position[..grains],
+            velocity: &self.velocity[..grains],
+            spin: &self.angular_velocity[..grains],
+            radius: &self.radius[..grains],
+            owner: &self.owner[..pairs],
+            partner: &self.partner[..pairs],
+            image: &self.image[..pairs],
+            damping: &self.damping[..pairs],
+        }
+    }
+
     /// The pairs of particles `particles`, whose shear histories (and, when `RECORD`, output
     /// records) are `history`, `records`: the slices of the pair range
     /// `first[particles.start]..first[particles.end]`.
@@ -316,18 +347,8 @@ impl PairLoop<'_> {
             assert_eq!(records.len(), history.len());
         }
         let mut batch = Batch::take();
-        // the grain arrays sliced to the particle count and the pair arrays to the pair count:
-        // one bounds check per index covers every array read with it
-        let grains = self.position.len();
-        let (position, velocity, spin, radius) = (
-            &self.position[..grains],
-            &self.velocity[..grains],
-            &self.angular_velocity[..grains],
-            &self.radius[..grains],
-        );
-        let pairs = self.partner.len();
-        let (partner, image, damping) = (&self.partner[..pairs], &self.image[..pairs], &self.damping[..pairs]);
-        let bond_of_pair = if BONDS { &self.bonds.of_pair[..pairs] } else { &[][..] };
+        let Checked { position, velocity, spin, radius, partner, image, damping, .. } = self.checked();
+        let bond_of_pair = if BONDS { &self.bonds.of_pair[..partner.len()] } else { &[][..] };
         // the particle whose own pairs are being summed, and its sums
         let mut sums = OwnerSums::NONE;
         for i in particles {
@@ -533,23 +554,16 @@ impl BondBatch {
     }
 
     /// Gather the pairs and constants of bonds `first..first + len` (`len ≤ BOND_LANES`); the
-    /// lanes past `len` keep the harmless values of an earlier run and are not live.
-    ///
-    /// The grain arrays are sliced once to the particle count and the pair arrays to the pair
-    /// count, the bond arrays to the run: one bounds check per index then covers every array
-    /// read with it (≈ 20 instructions a bond fewer than a check per array, counted with
-    /// cachegrind: README "Cost").
+    /// lanes past `len` keep the harmless values of an earlier run and are not live. The
+    /// grain and pair arrays are read through [`PairLoop::checked`], the bond arrays sliced to
+    /// the run.
     #[inline(always)]
     fn gather(&mut self, l: &PairLoop, first: usize, len: usize) {
         let len = len.min(BOND_LANES);
         let v = &l.bonds;
         self.len = len;
         self.live = [false; BOND_LANES];
-        let grains = l.position.len();
-        let (position, velocity, spin, radius) =
-            (&l.position[..grains], &l.velocity[..grains], &l.angular_velocity[..grains], &l.radius[..grains]);
-        let pairs = l.partner.len();
-        let (owner, partner, image) = (&l.owner[..pairs], &l.partner[..pairs], &l.image[..pairs]);
+        let Checked { position, velocity, spin, radius, owner, partner, image, .. } = l.checked();
         let (slot, alive) = (&v.slot[first..first + len], &v.alive[first..first + len]);
         self.all_live = !alive.contains(&false);
         for n in 0..len {
