@@ -14,6 +14,7 @@
 //! in [`Bonds::broken`] the same way but stays in its slot with the cracked law (compression
 //! and friction only, [`crate::contact::bond`]) until one of its grains is crushed.
 
+use crate::bond_constants::{BondConstantGroups, LoopConstants};
 use crate::bond_states::BondStates;
 use crate::contact::bond::{flip_tangent, normal_increment, BondConstants, BondState, BondStiffness, Crack};
 use crate::neighbor::{owns, NeighborList};
@@ -258,28 +259,14 @@ pub struct Bonds {
     /// the bond stays in the pair loop with its cracked law; its failure is in `broken`
     #[serde(default)]
     pub cracked: Vec<bool>,
-    /// normal, shear (N/m), twisting and bending (N·m/rad) stiffness, one array per mode
-    /// ([`stiffness_of`](Self::stiffness_of) for one bond's). The constants the pair loop
-    /// reads every step are stored one array per component, as the states are, so that it
-    /// copies a run's into its lanes with vector moves (README "Cost").
-    pub stiffness: [Vec<f64>; 4],
-    /// viscous `γ_n`, `γ_s`, kg/s
-    pub damping: [Vec<f64>; 2],
-    /// direct-contact normal force when the cement set, N
-    pub preload: Vec<f64>,
-    /// centre distance when the cement set, m (the normal force is `k_n (r_0 − r)`)
-    pub formed_distance: Vec<f64>,
-    /// the direct contact's tangential force on the owner when the cement set, N, along the
-    /// bond frame's tangent axes (constant: it turns with the pair; zero once cracked), its
-    /// x and y components
-    pub preload_shear: [Vec<f64>; 2],
+    /// stiffnesses, damping, preload (normal and tangential), distance at formation and yield
+    /// screen: what the pair loop reads of every bond every step, in groups of the loop's
+    /// lanes ([`BondConstantGroups`]; [`stiffness_of`](Self::stiffness_of),
+    /// [`constants`](Self::constants) for one bond's)
+    pub loop_constants: BondConstantGroups,
     /// the dynamic state, as seen from the owner (`owner_is_lo`), one array per component
     pub state: BondStates,
     pub points: Vec<YieldPoints>,
-    /// bound coefficients of the yield check (`contact_laws::yield_check::screening_coefficients`),
-    /// each rounded up to an `f32` ([`f32_at_least`]: the bound stays a bound, in half the bytes),
-    /// one array per load (normal, shear, twist, bending)
-    pub screen: [Vec<f32>; 4],
     pub geometry: Vec<BondGeometry>,
     pub cements: Vec<Cement>,
     /// every bond that broke, in the order it broke
@@ -307,35 +294,43 @@ impl Bonds {
         } else {
             Crack::INTACT
         };
+        let c = self.loop_constants.get(b);
+        let [normal, shear, twisting, bending] = c.stiffness;
         BondConstants {
-            stiffness: self.stiffness_of(b),
-            preload: self.preload[b],
-            preload_shear: self.preload_shear_of(b),
-            formed_distance: self.formed_distance[b],
-            damping: [self.damping[0][b], self.damping[1][b]],
+            stiffness: BondStiffness { normal, shear, twisting, bending },
+            preload: c.preload,
+            preload_shear: DVec2::from_array(c.preload_shear),
+            formed_distance: c.formed_distance,
+            damping: c.damping,
             crack,
         }
     }
 
     /// Bond `b`'s stiffnesses.
     pub fn stiffness_of(&self, b: usize) -> BondStiffness {
-        let k = &self.stiffness;
-        BondStiffness { normal: k[0][b], shear: k[1][b], twisting: k[2][b], bending: k[3][b] }
+        let [normal, shear, twisting, bending] = self.loop_constants.get(b).stiffness;
+        BondStiffness { normal, shear, twisting, bending }
+    }
+
+    /// Bond `b`'s direct-contact normal force when the cement set, N.
+    pub fn preload_of(&self, b: usize) -> f64 {
+        self.loop_constants.get(b).preload
     }
 
     /// Bond `b`'s preload shear, along its frame's tangent axes.
     pub fn preload_shear_of(&self, b: usize) -> DVec2 {
-        DVec2::new(self.preload_shear[0][b], self.preload_shear[1][b])
+        self.loop_constants.preload_shear(b)
     }
 
     fn set_preload_shear(&mut self, b: usize, f: DVec2) {
-        (self.preload_shear[0][b], self.preload_shear[1][b]) = (f.x, f.y);
+        self.loop_constants.set_preload_shear(b, f)
     }
 
     /// The normal force increment bond `b`'s cement carries at centre distance `r`, N
     /// (compression positive; [`normal_increment`]).
     pub fn normal_increment(&self, b: usize, r: f64) -> f64 {
-        normal_increment(self.stiffness[0][b], self.formed_distance[b], r)
+        let c = self.loop_constants.get(b);
+        normal_increment(c.stiffness[0], c.formed_distance, r)
     }
 
     /// Bond `b`'s cement yielded and stays as cracked cement.
@@ -383,23 +378,18 @@ impl Bonds {
             self.alive.push(true);
             self.cracked.resize(self.key.len() - 1, false);
             self.cracked.push(false);
-            for (column, k) in self.stiffness.iter_mut().zip(b.stiffness.as_array()) {
-                column.push(k);
-            }
-            for (column, g) in self.damping.iter_mut().zip(b.damping) {
-                column.push(g);
-            }
-            self.preload.push(b.preload);
-            self.formed_distance.push(d.length());
             let state = BondState::at_rest(d.normalize());
             let preload_shear = state.to_frame(seen_from_lo(b.preload_shear));
-            self.preload_shear[0].push(preload_shear.x);
-            self.preload_shear[1].push(preload_shear.y);
+            self.loop_constants.push(&LoopConstants {
+                stiffness: b.stiffness.as_array(),
+                damping: b.damping,
+                preload: b.preload,
+                preload_shear: preload_shear.to_array(),
+                formed_distance: d.length(),
+                screen,
+            });
             self.state.push(&state);
             self.points.push(b.points);
-            for (column, a) in self.screen.iter_mut().zip(screen) {
-                column.push(a);
-            }
             self.geometry.push(b.geometry);
         }
         Ok(())
@@ -465,14 +455,9 @@ impl Bonds {
             order.iter().map(|&i| v[i].clone()).collect()
         }
         self.key = take(&self.key, &order);
-        self.stiffness = self.stiffness.each_ref().map(|c| take(c, &order));
-        self.damping = self.damping.each_ref().map(|c| take(c, &order));
-        self.preload = take(&self.preload, &order);
-        self.formed_distance = take(&self.formed_distance, &order);
-        self.preload_shear = self.preload_shear.each_ref().map(|c| take(c, &order));
+        self.loop_constants = self.loop_constants.take(&order);
         self.state = self.state.take(&order);
         self.points = take(&self.points, &order);
-        self.screen = self.screen.each_ref().map(|c| take(c, &order));
         self.geometry = take(&self.geometry, &order);
         self.cracked = take(&self.cracked, &order);
         self.slot = placed.iter().map(|p| p.0).collect();
@@ -571,12 +556,10 @@ impl Bonds {
                 + 4
                 + 1
                 + 1
-                + size_of::<BondStiffness>()
-                + 16
-                + 8
                 + crate::bond_states::COLUMNS * size_of::<f64>()
                 + size_of::<YieldPoints>()
                 + size_of::<BondGeometry>())
+            + self.loop_constants.bytes()
     }
 }
 

@@ -109,12 +109,12 @@ pub fn surface_loads(sim: &Simulation, poisson: f64) -> Vec<SurfaceLoad> {
                 let (b, g) = (b as usize, &bonds.geometry[b as usize]);
                 bond_ring_stress(
                     poisson,
-                    bonds.preload[b],
+                    bonds.preload_of(b),
                     g.contact_radius,
                     g.cement_radius,
                     // cracked cement carries no tension: its total normal load is ≥ 0
                     if bonds.is_cracked(b) {
-                        bonds.normal_increment(b, r).max(-bonds.preload[b])
+                        bonds.normal_increment(b, r).max(-bonds.preload_of(b))
                     } else {
                         bonds.normal_increment(b, r)
                     },

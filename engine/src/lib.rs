@@ -19,6 +19,7 @@
 //! `permute`), which is what migrating grains between MPI ranks needs; ghost copies and the
 //! halo exchange are not written yet (README, "Towards MPI").
 
+pub mod bond_constants;
 pub mod bond_states;
 pub mod bonds;
 pub mod cell;

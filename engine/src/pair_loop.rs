@@ -13,6 +13,7 @@
 //!   Hertz–Mindlin, and checks every bond's cement for yield (outcomes are returned, applied by
 //!   the caller after the loop). An uncemented scene runs the loop without any of it.
 
+use crate::bond_constants::{ConstantGroup, GROUP};
 use crate::bond_states::{BondStatesMut, StateColumns};
 use crate::bonds::{BondGeometry, Cement, YieldPoints, NO_BOND};
 use crate::cell::VelocityGradient;
@@ -64,16 +65,11 @@ pub struct BondView<'a> {
     /// each bond's pair slot, and whether it is still in it (bonds are in slot order)
     pub slot: &'a [u32],
     pub alive: &'a [bool],
-    /// [`Bonds`](crate::bonds::Bonds)' columns: stiffness (normal, shear, twisting, bending),
-    /// damping (normal, shear), preload, preload shear (x, y), distance at formation
-    pub stiffness: [&'a [f64]; 4],
-    pub damping: [&'a [f64]; 2],
-    pub preload: &'a [f64],
-    pub preload_shear: [&'a [f64]; 2],
-    pub formed_distance: &'a [f64],
+    /// [`Bonds::loop_constants`](crate::bonds::Bonds::loop_constants)' groups: stiffness,
+    /// damping, preload (normal and tangential), distance at formation, the yield screen's
+    /// coefficients, for bonds `GROUP·g..GROUP·(g + 1)` in group `g`
+    pub constants: &'a [ConstantGroup],
     pub points: &'a [YieldPoints],
-    /// the yield screen's coefficients (normal, shear, twist, bending)
-    pub screen: [&'a [f32]; 4],
     pub geometry: &'a [BondGeometry],
     pub cements: &'a [Cement],
     /// bonds whose cement cracked and stays ([`crate::bonds::Bonds::cracked`]; may be
@@ -148,7 +144,7 @@ const BATCH: usize = 64;
 /// lane holds about twice a Hertz lane's numbers (≈ 50 against 29); at 16 lanes the two batches
 /// take ≈ 7 kB and 15 kB, well inside L1 (measured ≈ 5% faster than 64 lanes on the bonded
 /// bench, within its noise; same bits).
-const BOND_LANES: usize = 16;
+const BOND_LANES: usize = GROUP;
 
 /// Three components per lane, structure of arrays.
 #[derive(Clone, Copy)]
@@ -462,10 +458,13 @@ impl PairLoop<'_> {
 /// law's output. The bonds' states come from [`Bonds::state`](crate::bonds::Bonds::state)'s
 /// columns by contiguous copies (no gather).
 struct BondBatch {
+    /// the run is lanes `lo..len` of its constant group (lane `n` is bond `GROUP·g + n`)
+    lo: usize,
     len: usize,
-    /// the lane holds a bond still in its slot (false: broken this step or earlier, or past `len`)
+    /// the lane holds a bond still in its slot (false: broken this step or earlier, or
+    /// outside `lo..len`)
     live: [bool; BOND_LANES],
-    /// every lane up to `len` is live (no bond broke in the run since the last rebuild)
+    /// every lane is live (a whole group, and no bond broke in it since the last rebuild)
     all_live: bool,
     slot: [u32; BOND_LANES],
     owner: [u32; BOND_LANES],
@@ -524,6 +523,7 @@ impl BondBatch {
         let x = Lanes3::<BOND_LANES> { x: [1.0; BOND_LANES], ..Lanes3::<BOND_LANES>::ZERO };
         // lanes past `len` hold harmless values (a unit separation along x)
         Box::new(BondBatch {
+            lo: 0,
             len: 0,
             live: [false; BOND_LANES],
             all_live: false,
@@ -554,26 +554,28 @@ impl BondBatch {
         })
     }
 
-    /// Gather the pairs and constants of bonds `first..first + len` (`len ≤ BOND_LANES`); the
-    /// lanes past `len` keep the harmless values of an earlier run and are not live. The
-    /// grain and pair arrays are read through [`PairLoop::checked`], the bond arrays sliced to
-    /// the run.
+    /// Gather the pairs and constants of lanes `lo..hi` of constant group `group` (bonds
+    /// `GROUP·group + lo..GROUP·group + hi`); the other lanes keep the harmless values of an
+    /// earlier run and are not live. The grain and pair arrays are read through
+    /// [`PairLoop::checked`], the bond arrays sliced to the run.
     #[inline(always)]
-    fn gather(&mut self, l: &PairLoop, first: usize, len: usize) {
-        let len = len.min(BOND_LANES);
+    fn gather(&mut self, l: &PairLoop, group: usize, lo: usize, hi: usize) {
+        let hi = hi.min(BOND_LANES);
+        let lo = lo.min(hi);
+        let first = group * GROUP;
         let v = &l.bonds;
-        self.len = len;
+        (self.lo, self.len) = (lo, hi);
         self.live = [false; BOND_LANES];
         let Checked { position, velocity, spin, radius, owner, partner, image, .. } = l.checked();
-        let (slot, alive) = (&v.slot[first..first + len], &v.alive[first..first + len]);
-        self.all_live = !alive.contains(&false);
-        for n in 0..len {
-            let k = slot[n] as usize;
+        let (slot, alive) = (&v.slot[first + lo..first + hi], &v.alive[first + lo..first + hi]);
+        self.all_live = lo == 0 && hi == BOND_LANES && !alive.contains(&false);
+        for (m, n) in (lo..hi).enumerate() {
+            let k = slot[m] as usize;
             let (i, j) = (owner[k] as usize, partner[k] as usize);
             let d = position[i] - position[j] - l.shifts.of(image[k]);
             // a bond broken since the last rebuild keeps its slot number, but the slot is no
             // longer its pair's bond: the lane is computed (harmlessly) and ignored
-            self.live[n] = alive[n];
+            self.live[n] = alive[m];
             self.slot[n] = k as u32;
             self.owner[n] = i as u32;
             self.partner[n] = j as u32;
@@ -584,48 +586,30 @@ impl BondBatch {
             self.r_i[n] = radius[i];
             self.r_j[n] = radius[j];
         }
-        if len == BOND_LANES {
-            self.gather_constants(v, first, BOND_LANES); // a fixed trip count, no bounds checks
-        } else {
-            self.gather_constants(v, first, len);
-        }
+        self.gather_constants(v, group, lo, hi);
     }
 
-    /// The constants of bonds `first..first + len` into the first `len` lanes: a contiguous
-    /// copy per column (vector moves for a full run).
+    /// The constants of constant group `group`, all its lanes (vector moves from one
+    /// contiguous block; the lanes outside `lo..hi` are other blocks' bonds, or padding,
+    /// computed and ignored), and the crack flags of lanes `lo..hi`.
     #[inline(always)]
-    fn gather_constants(&mut self, v: &BondView, first: usize, len: usize) {
-        assert!(len <= BOND_LANES);
-        #[inline(always)]
-        fn copy<T: Copy>(to: &mut [T; BOND_LANES], from: &[T], first: usize, len: usize) {
-            if len == BOND_LANES {
-                *to = from[first..first + BOND_LANES].try_into().expect("BOND_LANES entries");
-            } else {
-                to[..len].copy_from_slice(&from[first..first + len]);
-            }
-        }
-        for (to, from) in self.k.iter_mut().zip(v.stiffness) {
-            copy(to, from, first, len);
-        }
-        for (to, from) in self.damping.iter_mut().zip(v.damping) {
-            copy(to, from, first, len);
-        }
-        copy(&mut self.preload, v.preload, first, len);
-        for (to, from) in self.preload_shear.iter_mut().zip(v.preload_shear) {
-            copy(to, from, first, len);
-        }
-        copy(&mut self.formed_distance, v.formed_distance, first, len);
-        for (to, from) in self.screen.iter_mut().zip(v.screen) {
-            copy(to, from, first, len);
-        }
+    fn gather_constants(&mut self, v: &BondView, group: usize, lo: usize, hi: usize) {
+        let c = &v.constants[group];
+        self.k = c.stiffness;
+        self.damping = c.damping;
+        self.preload = c.preload;
+        self.preload_shear = c.preload_shear;
+        self.formed_distance = c.formed_distance;
+        self.screen = c.screen;
         // cracked cement (`cracked` may be shorter than the bonds: missing entries are intact)
-        let known = v.cracked.len().clamp(first, first + len) - first;
-        self.cracked[..known].copy_from_slice(&v.cracked[first..first + known]);
-        self.cracked[known..len].fill(false);
-        self.crack_friction[..len].fill(0.0);
-        if self.cracked[..len].contains(&true) {
+        let first = group * GROUP;
+        let known = v.cracked.len().clamp(first + lo, first + hi) - first;
+        self.cracked = [false; BOND_LANES];
+        self.cracked[lo..known].copy_from_slice(&v.cracked[first + lo..first + known]);
+        self.crack_friction = [0.0; BOND_LANES];
+        if self.cracked.contains(&true) {
             // the cold geometry (a cache line per bond) is read only for a cracked bond
-            for n in 0..len {
+            for n in lo..hi {
                 if self.cracked[n] {
                     let g = &v.geometry[first + n];
                     self.crack_friction[n] = v.cements[g.cement as usize].after_failure.crack_friction();
@@ -634,28 +618,36 @@ impl BondBatch {
         }
     }
 
-    /// Copy states `at..at + len` of `states` into the first `len` lanes.
+    /// Copy states `at..at + (len − lo)` of `states` into lanes `lo..len`, and the idle
+    /// state into the others.
     #[inline(always)]
-    fn load_states(&mut self, states: &BondStatesMut<'_>, at: usize, len: usize) {
+    fn load_states(&mut self, states: &BondStatesMut<'_>, at: usize) {
+        let (lo, len) = (self.lo, self.len);
         for (to, from) in self.state.columns_mut().into_iter().zip(states.columns()) {
-            if len == BOND_LANES {
+            if lo == 0 && len == BOND_LANES {
                 // a fixed-size copy: vector moves, no call
                 *to = from[at..at + BOND_LANES].try_into().expect("BOND_LANES entries");
             } else {
-                to[..len].copy_from_slice(&from[at..at + len]);
+                to[lo..len].copy_from_slice(&from[at..at + len - lo]);
+            }
+        }
+        if lo > 0 || len < BOND_LANES {
+            for n in (0..lo).chain(len..BOND_LANES) {
+                self.state.set(n, &idle_state());
             }
         }
     }
 
-    /// Copy the first `len` lanes to states `at..at + len` of `states`.
+    /// Copy lanes `lo..len` to states `at..at + (len − lo)` of `states`.
     #[inline(always)]
-    fn store_states(&mut self, states: &mut BondStatesMut<'_>, at: usize, len: usize) {
+    fn store_states(&mut self, states: &mut BondStatesMut<'_>, at: usize) {
+        let (lo, len) = (self.lo, self.len);
         for (from, to) in self.state.columns().into_iter().zip(states.columns_mut()) {
-            if len == BOND_LANES {
+            if lo == 0 && len == BOND_LANES {
                 let to: &mut [f64; BOND_LANES] = (&mut to[at..at + BOND_LANES]).try_into().expect("BOND_LANES entries");
                 *to = *from;
             } else {
-                to[at..at + len].copy_from_slice(&from[..len]);
+                to[at..at + len - lo].copy_from_slice(&from[lo..len]);
             }
         }
     }
@@ -785,30 +777,30 @@ impl PairLoop<'_> {
         // the owner's own bonds are summed locally, as its contacts are (bonds are in slot
         // order, so an owner's bonds are consecutive)
         let mut sums = OwnerSums::NONE;
-        let mut at = 0;
-        while at < count {
-            let len = (count - at).min(BOND_LANES);
-            prefetch_run(self, &states, bond_base, at + PREFETCH_AHEAD, count);
-            batch.gather(self, bond_base + at, len);
-            batch.load_states(&states, at, len);
-            for n in len..BOND_LANES {
-                batch.state.set(n, &idle_state()); // the block's last run: idle lanes
-            }
+        let end = bond_base + count;
+        // runs aligned with the constant groups: whole groups but for the block's first and
+        // last, which take the group's lanes inside the block
+        for group in bond_base / GROUP..end.div_ceil(GROUP) {
+            let first = group * GROUP;
+            let (lo, hi) = (bond_base.max(first) - first, end.min(first + GROUP) - first);
+            let at = first + lo - bond_base; // the run's first state
+            prefetch_run(self, &states, group + PREFETCH_AHEAD, at + PREFETCH_AHEAD * GROUP);
+            batch.gather(self, group, lo, hi);
+            batch.load_states(&states, at);
             batch.run_law(self.dt, self.update_history);
             if self.update_history {
                 if !batch.all_live {
-                    for n in 0..len {
+                    for n in lo..hi {
                         if batch.live[n] {
                             continue;
                         }
-                        batch.state.set(n, &states.get(at + n)); // a bond no longer in its slot keeps its state
+                        batch.state.set(n, &states.get(at + n - lo)); // a bond no longer in its slot keeps its state
                     }
                 }
-                batch.store_states(&mut states, at, len);
+                batch.store_states(&mut states, at);
             }
             // SAFETY: forwarded contract
-            unsafe { self.apply_bonds::<RECORD>(&batch, bond_base + at, pair0, &mut sums, records, yielded, out) };
-            at += len;
+            unsafe { self.apply_bonds::<RECORD>(&batch, first, pair0, &mut sums, records, yielded, out) };
         }
         // SAFETY: forwarded contract
         unsafe { sums.flush(out) };
@@ -835,7 +827,7 @@ impl PairLoop<'_> {
         let v = &self.bonds;
         // read once: the compiler cannot tell that the force writes below leave it unchanged
         let check_yield = self.update_history;
-        for b in 0..batch.len.min(BOND_LANES) {
+        for b in batch.lo..batch.len.min(BOND_LANES) {
             if !batch.all_live && !batch.live[b] {
                 continue;
             }
@@ -871,16 +863,16 @@ impl PairLoop<'_> {
     }
 }
 
-/// How far ahead (bonds) the bond loop asks for its streams.
-const PREFETCH_AHEAD: usize = 2 * BOND_LANES;
+/// How far ahead (runs) the bond loop asks for its streams.
+const PREFETCH_AHEAD: usize = 2;
 
-/// Ask the memory system for the state columns and constants of the run at `at`.
+/// Ask the memory system for constant group `group` and the `BOND_LANES` states from `at`.
 #[inline(always)]
-fn prefetch_run(l: &PairLoop, states: &BondStatesMut<'_>, bond_base: usize, at: usize, count: usize) {
+fn prefetch_run(l: &PairLoop, states: &BondStatesMut<'_>, group: usize, at: usize) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-        if at + BOND_LANES > count {
+        if at + BOND_LANES > states.len() || group >= l.bonds.constants.len() {
             return;
         }
         #[inline(always)]
@@ -897,17 +889,9 @@ fn prefetch_run(l: &PairLoop, states: &BondStatesMut<'_>, bond_base: usize, at: 
         for c in states.columns() {
             lines(c, at, BOND_LANES);
         }
-        let b = bond_base + at;
-        let v = &l.bonds;
-        for c in v.stiffness.iter().chain(&v.damping).chain(&v.preload_shear) {
-            lines(c, b, BOND_LANES);
-        }
-        for c in &v.screen {
-            lines(c, b, BOND_LANES);
-        }
-        lines(v.preload, b, BOND_LANES);
-        lines(v.formed_distance, b, BOND_LANES);
-        lines(v.slot, b, BOND_LANES);
+        lines(l.bonds.constants, group, 1);
+        let slots = l.bonds.slot.len().saturating_sub(group * GROUP).min(BOND_LANES);
+        lines(l.bonds.slot, group * GROUP, slots);
     }
 }
 

@@ -347,7 +347,7 @@ impl Simulation {
         s.particles.angular_velocity.iter_mut().for_each(|w| *w = DVec3::ZERO);
         s.strain_rate = VelocityGradient::ZERO;
         s.pair_damping.iter_mut().for_each(|d| *d = [0.0; 2]);
-        s.bonds.damping.iter_mut().for_each(|column| column.fill(0.0));
+        s.bonds.loop_constants.clear_damping();
         s.compute_forces(false, true);
         s
     }
@@ -358,10 +358,10 @@ impl Simulation {
         self.restore_derived_pair_data();
         let by_key: HashMap<crate::pair_state::PairKey, usize> =
             original.bonds.key.iter().enumerate().map(|(b, k)| (*k, b)).collect();
-        let (from, to) = (&original.bonds.damping, &mut self.bonds.damping);
+        let (from, to) = (&original.bonds.loop_constants, &mut self.bonds.loop_constants);
         for (b, k) in self.bonds.key.iter().enumerate() {
             if let Some(&o) = by_key.get(k) {
-                (to[0][b], to[1][b]) = (from[0][o], from[1][o]);
+                to.set_damping(b, from.get(o).damping);
             }
         }
     }
@@ -630,13 +630,8 @@ impl Simulation {
                 of_pair: &nl.bond,
                 slot: &bonds.slot,
                 alive: &bonds.alive,
-                stiffness: bonds.stiffness.each_ref().map(Vec::as_slice),
-                damping: bonds.damping.each_ref().map(Vec::as_slice),
-                preload: &bonds.preload,
-                preload_shear: bonds.preload_shear.each_ref().map(Vec::as_slice),
-                formed_distance: &bonds.formed_distance,
+                constants: bonds.loop_constants.groups(),
                 points: &bonds.points,
-                screen: bonds.screen.each_ref().map(Vec::as_slice),
                 geometry: &bonds.geometry,
                 cements: &bonds.cements,
                 cracked: &bonds.cracked,

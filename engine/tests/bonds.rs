@@ -314,7 +314,7 @@ fn a_rigid_rotation_of_a_loaded_bond_changes_no_magnitude() {
         let loads = |s: &Simulation| {
             let st = &s.bonds.state.get(0);
             [
-                s.bonds.preload[0] + normal(s),
+                s.bonds.preload_of(0) + normal(s),
                 st.shear_force.length(),
                 st.twisting_moment.abs(),
                 st.bending_moment.length(),
@@ -412,7 +412,7 @@ fn a_bonded_pair_conserves_energy_without_damping() {
         // the energy that oscillates: the kinetic energy and the preload's work to the new
         // equilibrium r0 + P/k_n
         let k = sim.bonds.stiffness_of(0).normal;
-        let kinetic0 = sim.measures().kinetic_energy + 0.5 * sim.bonds.preload[0].powi(2) / k;
+        let kinetic0 = sim.measures().kinetic_energy + 0.5 * sim.bonds.preload_of(0).powi(2) / k;
         let mut worst: f64 = 0.0;
         let steps = (2e-5 / dt) as usize;
         for _ in 0..steps {
