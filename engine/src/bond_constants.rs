@@ -50,7 +50,8 @@ pub struct ConstantGroup {
 }
 
 impl ConstantGroup {
-    const EMPTY: ConstantGroup = ConstantGroup {
+    /// A group of padding lanes.
+    pub const EMPTY: ConstantGroup = ConstantGroup {
         stiffness: [[0.0; GROUP]; 4],
         damping: [[0.0; GROUP]; 2],
         preload: [0.0; GROUP],

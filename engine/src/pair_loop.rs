@@ -334,7 +334,6 @@ impl PairLoop<'_> {
         history: &mut [DVec3],
         records: &mut [PairRecord],
         bond_states: BondStatesMut<'_>,
-        bond_base: usize,
         yielded: &mut Vec<YieldEvent>,
         out: &SharedForces<'_>,
     ) {
@@ -395,7 +394,7 @@ impl PairLoop<'_> {
             self.evaluate::<RECORD, ROLLING>(&mut batch, &mut sums, pair0, history, records, out);
             sums.flush(out);
             if BONDS {
-                self.evaluate_bonds::<RECORD>(bond_states, bond_base, pair0, records, yielded, out);
+                self.evaluate_bonds::<RECORD>(bond_states, pair0, records, yielded, out);
             }
         }
         Batch::give_back(batch);
@@ -475,12 +474,7 @@ struct BondBatch {
     omega_j: Lanes3<BOND_LANES>,
     r_i: [f64; BOND_LANES],
     r_j: [f64; BOND_LANES],
-    // constants of the bond
-    k: [[f64; BOND_LANES]; 4],
-    damping: [[f64; BOND_LANES]; 2],
-    preload: [f64; BOND_LANES],
-    preload_shear: [[f64; BOND_LANES]; 2],
-    formed_distance: [f64; BOND_LANES],
+    // the bond's constants are read from its group ([`ConstantGroup`]) where they lie
     cracked: [bool; BOND_LANES],
     crack_friction: [f64; BOND_LANES],
     /// the bonds' states, copied in from their columns and back (contiguous copies)
@@ -491,10 +485,9 @@ struct BondBatch {
     torque_on_j: Lanes3<BOND_LANES>,
     c_i: [f64; BOND_LANES],
     loads: [[f64; BOND_LANES]; 4],
-    /// the yield check's bound coefficients ([`BondView::screen`]), and the bound on the
-    /// loads: `|N| a_0 + |T| a_1 + |M_t| a_2 + |M_b| a_3` (below 1: no point of the cement
-    /// can yield; computed in the law's vector loop)
-    screen: [[f32; BOND_LANES]; 4],
+    /// the bound on the loads from the yield check's coefficients ([`ConstantGroup::screen`]):
+    /// `|N| a_0 + |T| a_1 + |M_t| a_2 + |M_b| a_3` (below 1: no point of the cement can
+    /// yield; computed in the law's vector loop)
     screen_bound: [f64; BOND_LANES],
 }
 
@@ -536,11 +529,6 @@ impl BondBatch {
             omega_j: Lanes3::<BOND_LANES>::ZERO,
             r_i: [1.0; BOND_LANES],
             r_j: [1.0; BOND_LANES],
-            k: [[0.0; BOND_LANES]; 4],
-            damping: [[0.0; BOND_LANES]; 2],
-            preload: [0.0; BOND_LANES],
-            preload_shear: [[0.0; BOND_LANES]; 2],
-            formed_distance: [1.0; BOND_LANES],
             cracked: [false; BOND_LANES],
             crack_friction: [0.0; BOND_LANES],
             state: StateColumns::default(),
@@ -549,7 +537,6 @@ impl BondBatch {
             torque_on_j: Lanes3::<BOND_LANES>::ZERO,
             c_i: [0.0; BOND_LANES],
             loads: [[0.0; BOND_LANES]; 4],
-            screen: [[0.0; BOND_LANES]; 4],
             screen_bound: [0.0; BOND_LANES],
         })
     }
@@ -589,18 +576,11 @@ impl BondBatch {
         self.gather_constants(v, group, lo, hi);
     }
 
-    /// The constants of constant group `group`, all its lanes (vector moves from one
-    /// contiguous block; the lanes outside `lo..hi` are other blocks' bonds, or padding,
-    /// computed and ignored), and the crack flags of lanes `lo..hi`.
+    /// The crack flags of lanes `lo..hi` of constant group `group` (the law reads the other
+    /// constants from the group itself: all its lanes, those outside `lo..hi` other blocks'
+    /// bonds or padding, computed and ignored).
     #[inline(always)]
     fn gather_constants(&mut self, v: &BondView, group: usize, lo: usize, hi: usize) {
-        let c = &v.constants[group];
-        self.k = c.stiffness;
-        self.damping = c.damping;
-        self.preload = c.preload;
-        self.preload_shear = c.preload_shear;
-        self.formed_distance = c.formed_distance;
-        self.screen = c.screen;
         // cracked cement (`cracked` may be shorter than the bonds: missing entries are intact)
         let first = group * GROUP;
         let known = v.cracked.len().clamp(first + lo, first + hi) - first;
@@ -618,19 +598,12 @@ impl BondBatch {
         }
     }
 
-    /// Copy states `at..at + (len − lo)` of `states` into lanes `lo..len`, and the idle
-    /// state into the others.
+    /// The run's lanes `lo..len` from `states`' group `group`, and the idle state in the
+    /// others.
     #[inline(always)]
-    fn load_states(&mut self, states: &BondStatesMut<'_>, at: usize) {
+    fn load_states(&mut self, states: &BondStatesMut<'_>, group: usize) {
+        states.load(group, &mut self.state);
         let (lo, len) = (self.lo, self.len);
-        for (to, from) in self.state.columns_mut().into_iter().zip(states.columns()) {
-            if lo == 0 && len == BOND_LANES {
-                // a fixed-size copy: vector moves, no call
-                *to = from[at..at + BOND_LANES].try_into().expect("BOND_LANES entries");
-            } else {
-                to[lo..len].copy_from_slice(&from[at..at + len - lo]);
-            }
-        }
         if lo > 0 || len < BOND_LANES {
             for n in (0..lo).chain(len..BOND_LANES) {
                 self.state.set(n, &idle_state());
@@ -638,18 +611,10 @@ impl BondBatch {
         }
     }
 
-    /// Copy lanes `lo..len` to states `at..at + (len − lo)` of `states`.
+    /// The run's lanes `lo..len` back to `states`' group `group`.
     #[inline(always)]
-    fn store_states(&mut self, states: &mut BondStatesMut<'_>, at: usize) {
-        let (lo, len) = (self.lo, self.len);
-        for (from, to) in self.state.columns().into_iter().zip(states.columns_mut()) {
-            if lo == 0 && len == BOND_LANES {
-                let to: &mut [f64; BOND_LANES] = (&mut to[at..at + BOND_LANES]).try_into().expect("BOND_LANES entries");
-                *to = *from;
-            } else {
-                to[at..at + len - lo].copy_from_slice(&from[lo..len]);
-            }
-        }
+    fn store_states(&mut self, states: &mut BondStatesMut<'_>, group: usize) {
+        states.store(group, &self.state);
     }
 
     #[inline(always)]
@@ -665,24 +630,24 @@ impl BondBatch {
     }
 
     #[inline(always)]
-    fn constants(&self, b: usize) -> BondConstants {
+    fn constants(&self, c: &ConstantGroup, b: usize) -> BondConstants {
         BondConstants {
             stiffness: BondStiffness {
-                normal: self.k[0][b],
-                shear: self.k[1][b],
-                twisting: self.k[2][b],
-                bending: self.k[3][b],
+                normal: c.stiffness[0][b],
+                shear: c.stiffness[1][b],
+                twisting: c.stiffness[2][b],
+                bending: c.stiffness[3][b],
             },
-            preload: self.preload[b],
-            preload_shear: glam::DVec2::new(self.preload_shear[0][b], self.preload_shear[1][b]),
-            formed_distance: self.formed_distance[b],
-            damping: [self.damping[0][b], self.damping[1][b]],
+            preload: c.preload[b],
+            preload_shear: glam::DVec2::new(c.preload_shear[0][b], c.preload_shear[1][b]),
+            formed_distance: c.formed_distance[b],
+            damping: [c.damping[0][b], c.damping[1][b]],
             crack: Crack { cracked: self.cracked[b], friction: self.crack_friction[b] },
         }
     }
 
     #[inline(always)]
-    fn set_output(&mut self, b: usize, o: &crate::contact::bond::BondOutput) {
+    fn set_output(&mut self, c: &ConstantGroup, b: usize, o: &crate::contact::bond::BondOutput) {
         self.force_on_i.set(b, o.force_on_i);
         self.torque_on_i.set(b, o.torque_on_i);
         self.torque_on_j.set(b, o.torque_on_j);
@@ -690,7 +655,7 @@ impl BondBatch {
         for m in 0..4 {
             self.loads[m][b] = o.loads[m];
         }
-        let (l, a) = (o.loads, [0, 1, 2, 3].map(|m| f64::from(self.screen[m][b])));
+        let (l, a) = (o.loads, [0, 1, 2, 3].map(|m| f64::from(c.screen[m][b])));
         self.screen_bound[b] = l[0].abs() * a[0] + l[1] * a[1] + l[2] * a[2] + l[3] * a[3];
     }
 
@@ -698,29 +663,30 @@ impl BondBatch {
     /// loop the compiler vectorises, with the small-spin rotation (the caller checked every
     /// spin is small).
     #[inline(always)]
-    fn apply_law<const ADVANCE: bool, const CRACKS: bool>(&mut self, dt: f64) {
+    fn apply_law<const ADVANCE: bool, const CRACKS: bool>(&mut self, c: &ConstantGroup, dt: f64) {
         for b in 0..BOND_LANES {
             let input = self.input(b);
             let mut state = self.state.get(b);
-            let o = bond_force_with::<ADVANCE, CRACKS>(&mut state, &self.constants(b), &input, dt, PairRotation::small);
+            let o =
+                bond_force_with::<ADVANCE, CRACKS>(&mut state, &self.constants(c, b), &input, dt, PairRotation::small);
             if ADVANCE {
                 self.state.set(b, &state);
             }
-            self.set_output(b, &o);
+            self.set_output(c, b, &o);
         }
     }
 
     /// The law lane by lane with the general rotation (a run with a fast spin).
-    fn apply_law_scalar(&mut self, dt: f64, advance: bool) {
+    fn apply_law_scalar(&mut self, c: &ConstantGroup, dt: f64, advance: bool) {
         for b in 0..self.len {
             if !self.live[b] {
                 continue;
             }
             let input = self.input(b);
             let mut state = self.state.get(b);
-            let o = bond_force(&mut state, &self.constants(b), &input, dt, advance);
+            let o = bond_force(&mut state, &self.constants(c, b), &input, dt, advance);
             self.state.set(b, &state);
-            self.set_output(b, &o);
+            self.set_output(c, b, &o);
         }
     }
 
@@ -731,7 +697,7 @@ impl BondBatch {
     /// tells the vectoriser it aliases nothing (inlined into the bond loop the law ran scalar,
     /// at half the speed — measured).
     #[inline(never)]
-    fn run_law(&mut self, dt: f64, advance: bool) {
+    fn run_law(&mut self, c: &ConstantGroup, dt: f64, advance: bool) {
         let mut largest: f64 = 0.0;
         let mut cracks = false;
         for b in 0..BOND_LANES {
@@ -741,11 +707,11 @@ impl BondBatch {
         // the bound with a margin of 1% over rounding: every lane's spin is then small
         let small = largest < (0.99 * SMALL_SPIN) * (0.99 * SMALL_SPIN);
         match (small, advance, cracks) {
-            (true, true, false) => self.apply_law::<true, false>(dt),
-            (true, true, true) => self.apply_law::<true, true>(dt),
-            (true, false, false) => self.apply_law::<false, false>(dt),
-            (true, false, true) => self.apply_law::<false, true>(dt),
-            (false, advance, _) => self.apply_law_scalar(dt, advance),
+            (true, true, false) => self.apply_law::<true, false>(c, dt),
+            (true, true, true) => self.apply_law::<true, true>(c, dt),
+            (true, false, false) => self.apply_law::<false, false>(c, dt),
+            (true, false, true) => self.apply_law::<false, true>(c, dt),
+            (false, advance, _) => self.apply_law_scalar(c, dt, advance),
         }
     }
 }
@@ -763,31 +729,29 @@ impl PairLoop<'_> {
     unsafe fn evaluate_bonds<const RECORD: bool>(
         &self,
         mut states: BondStatesMut<'_>,
-        bond_base: usize,
         pair0: usize,
         records: &mut [PairRecord],
         yielded: &mut Vec<YieldEvent>,
         out: &SharedForces<'_>,
     ) {
-        let count = states.len();
-        if count == 0 {
+        if states.is_empty() {
             return;
         }
+        let (bond_base, end) = (states.range().start, states.range().end);
         let mut batch = BondBatch::take();
         // the owner's own bonds are summed locally, as its contacts are (bonds are in slot
         // order, so an owner's bonds are consecutive)
         let mut sums = OwnerSums::NONE;
-        let end = bond_base + count;
         // runs aligned with the constant groups: whole groups but for the block's first and
         // last, which take the group's lanes inside the block
         for group in bond_base / GROUP..end.div_ceil(GROUP) {
             let first = group * GROUP;
             let (lo, hi) = (bond_base.max(first) - first, end.min(first + GROUP) - first);
-            let at = first + lo - bond_base; // the run's first state
-            prefetch_run(self, &states, group + PREFETCH_AHEAD, at + PREFETCH_AHEAD * GROUP);
+            let at = first + lo - bond_base; // the run's first state in the view
+            prefetch_run(self, &states, group + PREFETCH_AHEAD);
             batch.gather(self, group, lo, hi);
-            batch.load_states(&states, at);
-            batch.run_law(self.dt, self.update_history);
+            batch.load_states(&states, group);
+            batch.run_law(&self.bonds.constants[group], self.dt, self.update_history);
             if self.update_history {
                 if !batch.all_live {
                     for n in lo..hi {
@@ -797,7 +761,7 @@ impl PairLoop<'_> {
                         batch.state.set(n, &states.get(at + n - lo)); // a bond no longer in its slot keeps its state
                     }
                 }
-                batch.store_states(&mut states, at);
+                batch.store_states(&mut states, group);
             }
             // SAFETY: forwarded contract
             unsafe { self.apply_bonds::<RECORD>(&batch, first, pair0, &mut sums, records, yielded, out) };
@@ -866,32 +830,29 @@ impl PairLoop<'_> {
 /// How far ahead (runs) the bond loop asks for its streams.
 const PREFETCH_AHEAD: usize = 2;
 
-/// Ask the memory system for constant group `group` and the `BOND_LANES` states from `at`.
+/// Ask the memory system for constant group `group`, the same group of the states, and the
+/// group's pair slots.
 #[inline(always)]
-fn prefetch_run(l: &PairLoop, states: &BondStatesMut<'_>, group: usize, at: usize) {
+fn prefetch_run(l: &PairLoop, states: &BondStatesMut<'_>, group: usize) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-        if at + BOND_LANES > states.len() || group >= l.bonds.constants.len() {
+        if group * GROUP >= states.range().end {
             return;
         }
         #[inline(always)]
-        fn lines<T>(s: &[T], from: usize, n: usize) {
-            let bytes = n * std::mem::size_of::<T>();
-            let p = s[from..from + n].as_ptr() as *const i8;
+        fn lines<T>(p: *const T) {
+            let p = p as *const i8;
             let mut o = 0;
-            while o < bytes {
-                // SAFETY: prefetch has no effect on memory; the address is inside the slice
-                unsafe { _mm_prefetch(p.add(o), _MM_HINT_T0) };
+            while o < std::mem::size_of::<T>() {
+                // SAFETY: prefetch has no effect on memory, whatever the address
+                unsafe { _mm_prefetch(p.wrapping_add(o), _MM_HINT_T0) };
                 o += 64;
             }
         }
-        for c in states.columns() {
-            lines(c, at, BOND_LANES);
-        }
-        lines(l.bonds.constants, group, 1);
-        let slots = l.bonds.slot.len().saturating_sub(group * GROUP).min(BOND_LANES);
-        lines(l.bonds.slot, group * GROUP, slots);
+        lines(states.group_address(group));
+        lines(&l.bonds.constants[group]);
+        lines(l.bonds.slot[group * GROUP..].as_ptr() as *const [u32; GROUP]);
     }
 }
 
@@ -927,8 +888,14 @@ mod tests {
     /// states, mixed velocities and spins; `cracked` marks which lanes have cracked cement and
     /// `spin` scales the angular velocities (rad per step: `spin / dt`).
     #[allow(clippy::needless_range_loop)] // one lane of a dozen arrays per step
-    fn random_batch(rng: &mut rand_chacha::ChaCha8Rng, cracked: &[bool], spin: f64, dt: f64) -> Box<BondBatch> {
+    fn random_batch(
+        rng: &mut rand_chacha::ChaCha8Rng,
+        cracked: &[bool],
+        spin: f64,
+        dt: f64,
+    ) -> (Box<BondBatch>, Box<ConstantGroup>) {
         let mut batch = BondBatch::new();
+        let mut c = Box::new(ConstantGroup::EMPTY);
         batch.len = BOND_LANES;
         let mut unit =
             || DVec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
@@ -941,15 +908,16 @@ mod tests {
             batch.omega_i.set(n, unit() * spin / dt);
             batch.omega_j.set(n, unit() * spin / dt);
             (batch.r_i[n], batch.r_j[n]) = (r * (1.0 + 0.2 * unit().x), r);
-            batch.k[0][n] = 2e6 * (1.0 + 0.5 * unit().x);
-            batch.k[1][n] = 1e6;
-            batch.k[2][n] = 1e-3;
-            batch.k[3][n] = 2e-3;
-            batch.damping[0][n] = 1e-3;
-            batch.damping[1][n] = 5e-4;
-            batch.preload[n] = 0.1 * unit().x.abs();
-            (batch.preload_shear[0][n], batch.preload_shear[1][n]) = (1e-3 * unit().x, 1e-3 * unit().y);
-            batch.formed_distance[n] = d.length() * (1.0 + 1e-3 * unit().x);
+            c.stiffness[0][n] = 2e6 * (1.0 + 0.5 * unit().x);
+            c.stiffness[1][n] = 1e6;
+            c.stiffness[2][n] = 1e-3;
+            c.stiffness[3][n] = 2e-3;
+            c.damping[0][n] = 1e-3;
+            c.damping[1][n] = 5e-4;
+            c.preload[n] = 0.1 * unit().x.abs();
+            (c.preload_shear[0][n], c.preload_shear[1][n]) = (1e-3 * unit().x, 1e-3 * unit().y);
+            c.formed_distance[n] = d.length() * (1.0 + 1e-3 * unit().x);
+            c.screen.iter_mut().enumerate().for_each(|(m, a)| a[n] = 1e-3 * (m + 1) as f32);
             batch.cracked[n] = cracked[n];
             batch.crack_friction[n] = if cracked[n] { 0.5 } else { 0.0 };
             let tilt = (d.normalize() + 1e-3 * unit()).normalize();
@@ -961,7 +929,7 @@ mod tests {
             };
             batch.state.set(n, &state);
         }
-        batch
+        (batch, c)
     }
 
     /// The engine's batched law (vectorised, with the intact-only and small-spin variants)
@@ -975,15 +943,15 @@ mod tests {
         let none = vec![false; BOND_LANES];
         for (cracked, spin) in [(&none, 1e-5), (&some_cracked, 1e-5), (&none, 3e-3), (&some_cracked, 3e-3)] {
             for advance in [true, false] {
-                let mut batch = random_batch(&mut rng, cracked, spin, dt);
-                let before = (0..BOND_LANES).map(|n| (batch.state.get(n), batch.constants(n), batch.input(n)));
+                let (mut batch, c) = random_batch(&mut rng, cracked, spin, dt);
+                let before = (0..BOND_LANES).map(|n| (batch.state.get(n), batch.constants(&c, n), batch.input(n)));
                 let expected: Vec<_> = before
                     .map(|(mut s, c, input)| {
                         let o = bond_force(&mut s, &c, &input, dt, advance);
                         (s, o)
                     })
                     .collect();
-                batch.run_law(dt, advance);
+                batch.run_law(&c, dt, advance);
                 for (n, (s, o)) in expected.iter().enumerate() {
                     let what = format!("lane {n}, cracked {}, spin {spin}, advance {advance}", cracked[n]);
                     assert_eq!(batch.force_on_i.get(n), o.force_on_i, "{what}");
@@ -992,7 +960,7 @@ mod tests {
                     assert_eq!(batch.c_i[n], o.c_i, "{what}");
                     assert_eq!([0, 1, 2, 3].map(|m| batch.loads[m][n]), o.loads, "{what}");
                     // the yield screen's bound, computed in the vector loop, from the scalar loads
-                    let a = [0, 1, 2, 3].map(|m| f64::from(batch.screen[m][n]));
+                    let a = [0, 1, 2, 3].map(|m| f64::from(c.screen[m][n]));
                     let l = o.loads;
                     let bound = l[0].abs() * a[0] + l[1] * a[1] + l[2] * a[2] + l[3] * a[3];
                     assert_eq!(batch.screen_bound[n], bound, "{what}");

@@ -578,12 +578,12 @@ impl Simulation {
         } else {
             Vec::new()
         };
-        // each block's slices of the pair and bond arrays, handed out phase by phase
-        type Slices<'s> = (&'s mut [DVec3], &'s mut [PairRecord], BondStatesMut<'s>, usize);
+        // each block's slices of the pair arrays and view of the bond states, handed out
+        // phase by phase
+        type Slices<'s> = (&'s mut [DVec3], &'s mut [PairRecord], BondStatesMut<'s>);
         let mut slices: Vec<Option<Slices>> = Vec::with_capacity(schedule.blocks());
         let (mut history, mut records) = (nl.history.as_mut_slice(), self.records.as_mut_slice());
-        let mut states = bonds.state.as_mut();
-        let mut states_start = 0;
+        let mut states = if BONDS { bonds.state.split_mut(bond_ranges) } else { Vec::new() }.into_iter();
         for b in 0..schedule.blocks() as u32 {
             let range = schedule.particles(b);
             let len = (nl.first[range.end] - nl.first[range.start]) as usize;
@@ -596,18 +596,8 @@ impl Simulation {
             } else {
                 &mut []
             };
-            let (s, base) = if BONDS {
-                let br = &bond_ranges[b as usize];
-                let (_, rest) =
-                    std::mem::replace(&mut states, BondStatesMut::empty()).split_at(br.start - states_start);
-                let (s, rest) = rest.split_at(br.len());
-                states = rest;
-                states_start = br.end;
-                (s, br.start)
-            } else {
-                (BondStatesMut::empty(), 0)
-            };
-            slices.push(Some((h, r, s, base)));
+            let s = if BONDS { states.next().expect("a view per block") } else { BondStatesMut::empty() };
+            slices.push(Some((h, r, s)));
         }
         let forces = SharedForces::new(&mut p.force, &mut p.torque);
         let pair_loop = PairLoop {
@@ -643,7 +633,7 @@ impl Simulation {
                 phase.iter().map(|&b| (b, slices[b as usize].take().expect("one phase per block"))).collect();
             let events: Vec<Vec<YieldEvent>> = blocks
                 .into_par_iter()
-                .map(|(b, (history, records, states, base))| {
+                .map(|(b, (history, records, states))| {
                     let mut events = Vec::new();
                     // SAFETY: the blocks of a phase write disjoint sets of particles (schedule.rs)
                     unsafe {
@@ -652,7 +642,6 @@ impl Simulation {
                             history,
                             records,
                             states,
-                            base,
                             &mut events,
                             &forces,
                         );

@@ -19,8 +19,8 @@ pub const MAGIC: &[u8; 8] = b"CEMDEMCK";
 /// 3: bond states in columns. 4: the bond's normal force telescoped from `Bonds::formed_distance`
 /// (no normal-force or distance state). 5: moduli records' theory with solved `S_n`, `S_t`.
 /// 6: bond stiffness, damping, preload shear and yield-screen coefficients in columns.
-/// 7: those constants with the preload and the distance at formation in groups of 16 bonds
-/// (`engine::bond_constants`).
+/// 7: those constants with the preload and the distance at formation, and the bond states,
+/// in groups of 16 bonds (`engine::bond_constants`, `engine::bond_states`).
 pub const FORMAT_VERSION: u32 = 7;
 const HEADER: usize = 8 + 4 + 8 + 32;
 
