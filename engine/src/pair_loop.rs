@@ -453,9 +453,9 @@ impl PairLoop<'_> {
 }
 
 /// The pair data of a run of consecutive bonds (up to [`BOND_LANES`]), in structure-of-arrays
-/// lanes (as [`Batch`] for Hertz–Mindlin): the pair's motion and the bond's constants; then the
+/// lanes (as [`Batch`] for Hertz–Mindlin): the pair's motion, state and crack flag; then the
 /// law's output. The bonds' states come from [`Bonds::state`](crate::bonds::Bonds::state)'s
-/// columns by contiguous copies (no gather).
+/// groups by contiguous copies (no gather); the constants are read from their group in place.
 struct BondBatch {
     /// the run is lanes `lo..len` of its constant group (lane `n` is bond `GROUP·g + n`)
     lo: usize,
@@ -477,7 +477,7 @@ struct BondBatch {
     // the bond's constants are read from its group ([`ConstantGroup`]) where they lie
     cracked: [bool; BOND_LANES],
     crack_friction: [f64; BOND_LANES],
-    /// the bonds' states, copied in from their columns and back (contiguous copies)
+    /// the bonds' states, copied in from their group and back (contiguous copies)
     state: StateColumns<[f64; BOND_LANES]>,
     // output
     force_on_i: Lanes3<BOND_LANES>,
