@@ -10,11 +10,10 @@
 //! faster, measured once). In groups, they are one stream, and a run of the loop's lanes
 //! aligned with a group copies each component with vector moves, as the columns did.
 
+pub use crate::bond_groups::GROUP;
+use crate::bond_groups::{Group, Grouped};
 use glam::DVec2;
 use serde::{Deserialize, Serialize};
-
-/// Bonds per group: the pair loop's bond lanes.
-pub const GROUP: usize = 16;
 
 /// The constants of one bond (the entries of one lane of a [`ConstantGroup`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -59,8 +58,16 @@ impl ConstantGroup {
         formed_distance: [1.0; GROUP],
         screen: [[0.0; GROUP]; 4],
     };
+}
 
-    fn get(&self, n: usize) -> LoopConstants {
+impl Group for ConstantGroup {
+    type Entry = LoopConstants;
+
+    fn padding() -> Self {
+        ConstantGroup::EMPTY
+    }
+
+    fn entry(&self, n: usize) -> LoopConstants {
         LoopConstants {
             stiffness: self.stiffness.map(|c| c[n]),
             damping: self.damping.map(|c| c[n]),
@@ -71,7 +78,7 @@ impl ConstantGroup {
         }
     }
 
-    fn set(&mut self, n: usize, c: &LoopConstants) {
+    fn set_entry(&mut self, n: usize, c: &LoopConstants) {
         for (column, v) in self.stiffness.iter_mut().zip(c.stiffness) {
             column[n] = v;
         }
@@ -90,57 +97,9 @@ impl ConstantGroup {
 }
 
 /// The constants of all bonds, indexed by bond, in [`ConstantGroup`]s.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct BondConstantGroups {
-    groups: Vec<ConstantGroup>,
-    len: usize,
-}
+pub type BondConstantGroups = Grouped<ConstantGroup>;
 
-impl BondConstantGroups {
-    /// The number of bonds.
-    pub fn len(&self) -> usize {
-        self.len
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.len == 0
-    }
-
-    /// The groups (the last one may be partly filled).
-    pub fn groups(&self) -> &[ConstantGroup] {
-        &self.groups
-    }
-
-    /// Bond `b`'s constants.
-    pub fn get(&self, b: usize) -> LoopConstants {
-        assert!(b < self.len, "bond {b} of {}", self.len);
-        self.groups[b / GROUP].get(b % GROUP)
-    }
-
-    /// Replace bond `b`'s constants.
-    pub fn set(&mut self, b: usize, c: &LoopConstants) {
-        assert!(b < self.len, "bond {b} of {}", self.len);
-        self.groups[b / GROUP].set(b % GROUP, c)
-    }
-
-    /// Append a bond.
-    pub fn push(&mut self, c: &LoopConstants) {
-        if self.len % GROUP == 0 {
-            self.groups.push(ConstantGroup::EMPTY);
-        }
-        self.len += 1;
-        self.set(self.len - 1, c);
-    }
-
-    /// Bonds re-ordered: bond `k` of the result is bond `order[k]`.
-    pub fn take(&self, order: &[usize]) -> Self {
-        let mut t = BondConstantGroups { groups: Vec::with_capacity(order.len().div_ceil(GROUP)), len: 0 };
-        for &b in order {
-            t.push(&self.get(b));
-        }
-        t
-    }
-
+impl Grouped<ConstantGroup> {
     /// Bond `b`'s tangential preload.
     pub fn preload_shear(&self, b: usize) -> DVec2 {
         let [x, y] = self.get(b).preload_shear;
@@ -163,14 +122,9 @@ impl BondConstantGroups {
 
     /// Every bond's damping set to zero.
     pub fn clear_damping(&mut self) {
-        for g in &mut self.groups {
+        for g in self.groups_mut() {
             g.damping = [[0.0; GROUP]; 2];
         }
-    }
-
-    /// Bytes held.
-    pub fn bytes(&self) -> usize {
-        self.groups.capacity() * std::mem::size_of::<ConstantGroup>()
     }
 }
 

@@ -8,7 +8,7 @@
 //! boundaries: two blocks may share a group, each writing only its own lanes
 //! ([`BondStatesMut`], a view of one range).
 
-use crate::bond_constants::GROUP;
+use crate::bond_groups::{Group, Grouped, GROUP};
 use crate::contact::bond::BondState;
 use glam::{DQuat, DVec2};
 use serde::{Deserialize, Serialize};
@@ -117,60 +117,30 @@ impl<T: Column> StateColumns<T> {
     }
 }
 
-/// The states of all bonds, indexed by bond, in [`StateGroup`]s (lane `n` of group `g` is
-/// bond `GROUP·g + n`; lanes past the last bond hold zeros).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct BondStates {
-    groups: Vec<StateGroup>,
-    len: usize,
+impl Group for StateGroup {
+    type Entry = BondState;
+
+    fn padding() -> Self {
+        StateGroup::default()
+    }
+
+    fn entry(&self, lane: usize) -> BondState {
+        self.get(lane)
+    }
+
+    fn set_entry(&mut self, lane: usize, s: &BondState) {
+        self.set(lane, s)
+    }
 }
 
-impl BondStates {
-    pub fn len(&self) -> usize {
-        self.len
-    }
+/// The states of all bonds, indexed by bond, in [`StateGroup`]s (lanes past the last bond hold
+/// zeros).
+pub type BondStates = Grouped<StateGroup>;
 
-    pub fn is_empty(&self) -> bool {
-        self.len == 0
-    }
-
-    /// Bond `b`'s state.
-    pub fn get(&self, b: usize) -> BondState {
-        assert!(b < self.len, "bond {b} of {}", self.len);
-        self.groups[b / GROUP].get(b % GROUP)
-    }
-
-    /// Store `s` as bond `b`'s state.
-    pub fn set(&mut self, b: usize, s: &BondState) {
-        assert!(b < self.len, "bond {b} of {}", self.len);
-        self.groups[b / GROUP].set(b % GROUP, s)
-    }
-
-    pub fn push(&mut self, s: &BondState) {
-        if self.len % GROUP == 0 {
-            self.groups.push(StateGroup::default());
-        }
-        self.len += 1;
-        self.set(self.len - 1, s);
-    }
-
-    /// Entries re-ordered: entry `k` of the result is entry `order[k]`.
-    pub fn take(&self, order: &[usize]) -> Self {
-        let mut t = BondStates { groups: Vec::with_capacity(order.len().div_ceil(GROUP)), len: 0 };
-        for &b in order {
-            t.push(&self.get(b));
-        }
-        t
-    }
-
-    /// Bytes held.
-    pub fn bytes(&self) -> usize {
-        self.groups.capacity() * std::mem::size_of::<StateGroup>()
-    }
-
+impl Grouped<StateGroup> {
     /// All entries, borrowed as one view.
     pub fn as_mut(&mut self) -> BondStatesMut<'_> {
-        let len = self.len;
+        let len = self.len();
         self.split_mut(std::iter::once(0..len)).pop().expect("one view")
     }
 
@@ -178,12 +148,13 @@ impl BondStates {
     /// which may be used from different threads at once: each reads and writes only the lanes
     /// of its own range.
     pub fn split_mut(&mut self, ranges: impl IntoIterator<Item = Range<usize>>) -> Vec<BondStatesMut<'_>> {
-        let groups = self.groups.as_mut_ptr();
+        let len = self.len();
+        let groups = self.groups_mut().as_mut_ptr();
         let mut end = 0;
         ranges
             .into_iter()
             .map(|range| {
-                assert!(range.start >= end && range.start <= range.end && range.end <= self.len, "{range:?}");
+                assert!(range.start >= end && range.start <= range.end && range.end <= len, "{range:?}");
                 end = range.end;
                 BondStatesMut { groups, range, _borrow: PhantomData }
             })
@@ -381,7 +352,7 @@ mod tests {
         views[1].set(3, &state(-1.0));
         drop(views);
         assert_eq!(r.get(8), state(-1.0));
-        let g = &r.groups[0];
+        let g = &r.groups()[0];
         assert_eq!((g.frame[0][8], g.twisting_moment[8], g.bending_moment[1][8]), (-1.0, 5.0, 7.0));
     }
 

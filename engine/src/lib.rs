@@ -20,6 +20,7 @@
 //! halo exchange are not written yet (README, "Towards MPI").
 
 pub mod bond_constants;
+pub mod bond_groups;
 pub mod bond_states;
 pub mod bonds;
 pub mod cell;
