@@ -233,8 +233,8 @@ impl<'a> BondStatesMut<'a> {
     pub fn get(&self, i: usize) -> BondState {
         assert!(i < self.len(), "entry {i} of {}", self.len());
         let b = self.range.start + i;
-        let mut lane = StateGroup::default();
-        // SAFETY: the bond is the view's own, inside the states
+        let mut lane = StateColumns::<[f64; 1]>::default(); // one lane
+                                                            // SAFETY: the bond is the view's own, inside the states
         unsafe {
             let columns = column_pointers(self.groups.add(b / GROUP));
             for (to, from) in lane.columns_mut().into_iter().zip(columns) {
@@ -248,7 +248,7 @@ impl<'a> BondStatesMut<'a> {
     pub fn set(&mut self, i: usize, s: &BondState) {
         assert!(i < self.len(), "entry {i} of {}", self.len());
         let b = self.range.start + i;
-        let mut lane = StateGroup::default();
+        let mut lane = StateColumns::<[f64; 1]>::default(); // one lane
         lane.set(0, s);
         // SAFETY: the bond is the view's own, inside the states
         unsafe {

@@ -142,7 +142,7 @@ const BATCH: usize = 64;
 
 /// Bonded pairs gathered before the bond law runs on them: fewer than [`BATCH`], since a bond
 /// lane holds about twice a Hertz lane's numbers (≈ 50 against 29); at 16 lanes the two batches
-/// take ≈ 7 kB and 15 kB, well inside L1 (measured ≈ 5% faster than 64 lanes on the bonded
+/// take ≈ 5 kB and 15 kB, well inside L1 (measured ≈ 5% faster than 64 lanes on the bonded
 /// bench, within its noise; same bits).
 const BOND_LANES: usize = GROUP;
 
@@ -541,7 +541,7 @@ impl BondBatch {
         })
     }
 
-    /// Gather the pairs and constants of lanes `lo..hi` of constant group `group` (bonds
+    /// Gather the pairs and crack flags of lanes `lo..hi` of constant group `group` (bonds
     /// `GROUP·group + lo..GROUP·group + hi`); the other lanes keep the harmless values of an
     /// earlier run and are not live. The grain and pair arrays are read through
     /// [`PairLoop::checked`], the bond arrays sliced to the run.
@@ -573,14 +573,14 @@ impl BondBatch {
             self.r_i[n] = radius[i];
             self.r_j[n] = radius[j];
         }
-        self.gather_constants(v, group, lo, hi);
+        self.gather_cracks(v, group, lo, hi);
     }
 
     /// The crack flags of lanes `lo..hi` of constant group `group` (the law reads the other
     /// constants from the group itself: all its lanes, those outside `lo..hi` other blocks'
     /// bonds or padding, computed and ignored).
     #[inline(always)]
-    fn gather_constants(&mut self, v: &BondView, group: usize, lo: usize, hi: usize) {
+    fn gather_cracks(&mut self, v: &BondView, group: usize, lo: usize, hi: usize) {
         // cracked cement (`cracked` may be shorter than the bonds: missing entries are intact)
         let first = group * GROUP;
         let known = v.cracked.len().clamp(first + lo, first + hi) - first;
