@@ -49,40 +49,15 @@ pub struct StateColumns<T> {
 pub type StateGroup = StateColumns<[f64; GROUP]>;
 
 impl<T> StateColumns<T> {
-    /// Apply `f` to every column (the same order each time).
-    pub fn map<U>(self, mut f: impl FnMut(T) -> U) -> StateColumns<U> {
-        let [qx, qy, qz, qw] = self.frame;
-        let [sx, sy] = self.shear_force;
-        let [bx, by] = self.bending_moment;
-        StateColumns {
-            frame: [f(qx), f(qy), f(qz), f(qw)],
-            shear_force: [f(sx), f(sy)],
-            twisting_moment: f(self.twisting_moment),
-            bending_moment: [f(bx), f(by)],
-        }
-    }
-
-    /// Every column borrowed.
-    pub fn by_mut(&mut self) -> StateColumns<&mut T> {
-        let [qx, qy, qz, qw] = &mut self.frame;
-        let [sx, sy] = &mut self.shear_force;
-        let [bx, by] = &mut self.bending_moment;
-        StateColumns {
-            frame: [qx, qy, qz, qw],
-            shear_force: [sx, sy],
-            twisting_moment: &mut self.twisting_moment,
-            bending_moment: [bx, by],
-        }
-    }
-
-    /// The columns in [`map`](Self::map)'s order.
+    /// The columns: the frame x, y, z, w, the shear force x, y, the twisting moment, the
+    /// bending moment x, y.
     #[inline(always)]
     pub fn columns(&self) -> [&T; COLUMNS] {
         let ([qx, qy, qz, qw], [sx, sy], [bx, by]) = (&self.frame, &self.shear_force, &self.bending_moment);
         [qx, qy, qz, qw, sx, sy, &self.twisting_moment, bx, by]
     }
 
-    /// The columns in [`map`](Self::map)'s order, mutably.
+    /// The columns in [`columns`](Self::columns)' order, mutably.
     #[inline(always)]
     pub fn columns_mut(&mut self) -> [&mut T; COLUMNS] {
         let ([qx, qy, qz, qw], [sx, sy], [bx, by]) = (&mut self.frame, &mut self.shear_force, &mut self.bending_moment);
