@@ -264,7 +264,8 @@ pub struct Bonds {
     /// lanes ([`BondConstantGroups`]; [`stiffness_of`](Self::stiffness_of),
     /// [`constants`](Self::constants) for one bond's)
     pub loop_constants: BondConstantGroups,
-    /// the dynamic state, as seen from the owner (`owner_is_lo`), one array per component
+    /// the dynamic state, as seen from the owner (`owner_is_lo`), in groups of the loop's lanes
+    /// as the constants ([`BondStates`])
     pub state: BondStates,
     pub points: Vec<YieldPoints>,
     pub geometry: Vec<BondGeometry>,
@@ -295,9 +296,8 @@ impl Bonds {
             Crack::INTACT
         };
         let c = self.loop_constants.get(b);
-        let [normal, shear, twisting, bending] = c.stiffness;
         BondConstants {
-            stiffness: BondStiffness { normal, shear, twisting, bending },
+            stiffness: BondStiffness::from_array(c.stiffness),
             preload: c.preload,
             preload_shear: DVec2::from_array(c.preload_shear),
             formed_distance: c.formed_distance,
@@ -308,8 +308,7 @@ impl Bonds {
 
     /// Bond `b`'s stiffnesses.
     pub fn stiffness_of(&self, b: usize) -> BondStiffness {
-        let [normal, shear, twisting, bending] = self.loop_constants.get(b).stiffness;
-        BondStiffness { normal, shear, twisting, bending }
+        BondStiffness::from_array(self.loop_constants.get(b).stiffness)
     }
 
     /// Bond `b`'s direct-contact normal force when the cement set, N.
@@ -551,15 +550,9 @@ impl Bonds {
     /// Bytes held per bond (for the memory report).
     pub fn bytes(&self) -> usize {
         use std::mem::size_of;
-        self.key.capacity()
-            * (size_of::<PairKey>()
-                + 4
-                + 1
-                + 1
-                + crate::bond_states::COLUMNS * size_of::<f64>()
-                + size_of::<YieldPoints>()
-                + size_of::<BondGeometry>())
+        self.key.capacity() * (size_of::<PairKey>() + 4 + 1 + 1 + size_of::<YieldPoints>() + size_of::<BondGeometry>())
             + self.loop_constants.bytes()
+            + self.state.bytes()
     }
 }
 

@@ -55,6 +55,11 @@ impl BondStiffness {
     pub fn as_array(&self) -> [f64; 4] {
         [self.normal, self.shear, self.twisting, self.bending]
     }
+
+    /// From `[normal, shear, twisting, bending]` ([`as_array`](Self::as_array)'s order).
+    pub fn from_array([normal, shear, twisting, bending]: [f64; 4]) -> Self {
+        BondStiffness { normal, shear, twisting, bending }
+    }
 }
 
 /// What a bond carries between steps, as seen from its owner grain `i`. (Its normal force
