@@ -78,13 +78,6 @@ impl<T: Column> StateColumns<T> {
         }
     }
 
-    /// The frame of entry `i`.
-    #[inline(always)]
-    pub fn frame_of(&self, i: usize) -> DQuat {
-        let q = &self.frame;
-        DQuat::from_xyzw(q[0].at(i), q[1].at(i), q[2].at(i), q[3].at(i))
-    }
-
     /// Store `s` as entry `i`.
     #[inline(always)]
     pub fn set(&mut self, i: usize, s: &BondState) {

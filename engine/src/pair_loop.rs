@@ -18,8 +18,8 @@ use crate::bond_states::{BondStatesMut, StateColumns};
 use crate::bonds::{BondGeometry, Cement, YieldPoints, NO_BOND};
 use crate::cell::VelocityGradient;
 use crate::contact::bond::{
-    bond_force, bond_response, carried_frame, pair_motion, spin_bound_squared, BondConstants, BondInput,
-    BondKinematics, BondState, BondStiffness, Crack, PairMotion, PairRotation, SMALL_SPIN,
+    bond_force, bond_force_with, spin_bound_squared, BondConstants, BondInput, BondState, BondStiffness, Crack,
+    PairRotation, SMALL_SPIN,
 };
 use crate::contact::{rolling, HertzMindlin, PairConstants, PairInput, PairOutput};
 use crate::neighbor::{PeriodicImage, PeriodicShifts};
@@ -165,66 +165,6 @@ impl<const N: usize> Lanes3<N> {
     #[inline(always)]
     fn set(&mut self, b: usize, v: DVec3) {
         (self.x[b], self.y[b], self.z[b]) = (v.x, v.y, v.z);
-    }
-}
-
-/// [`BondKinematics`] per lane, structure of arrays.
-#[derive(Clone, Copy)]
-struct KinematicsLanes {
-    r: [f64; BOND_LANES],
-    n: Lanes3<BOND_LANES>,
-    frame: [[f64; BOND_LANES]; 4],
-    t1: Lanes3<BOND_LANES>,
-    t2: Lanes3<BOND_LANES>,
-    // the pair's motion ([`PairMotion`]) besides `r` and `n`
-    normal_before: Lanes3<BOND_LANES>,
-    spin: [f64; BOND_LANES],
-}
-
-impl KinematicsLanes {
-    const ZERO: KinematicsLanes = KinematicsLanes {
-        r: [0.0; BOND_LANES],
-        n: Lanes3::ZERO,
-        frame: [[0.0; BOND_LANES]; 4],
-        t1: Lanes3::ZERO,
-        t2: Lanes3::ZERO,
-        normal_before: Lanes3::ZERO,
-        spin: [0.0; BOND_LANES],
-    };
-
-    #[inline(always)]
-    fn motion(&self, b: usize) -> PairMotion {
-        PairMotion { r: self.r[b], n: self.n.get(b), normal_before: self.normal_before.get(b), spin: self.spin[b] }
-    }
-
-    #[inline(always)]
-    fn set_motion(&mut self, b: usize, m: &PairMotion) {
-        self.r[b] = m.r;
-        self.n.set(b, m.n);
-        self.normal_before.set(b, m.normal_before);
-        self.spin[b] = m.spin;
-    }
-
-    #[inline(always)]
-    fn get(&self, b: usize) -> BondKinematics {
-        let f = &self.frame;
-        BondKinematics {
-            r: self.r[b],
-            n: self.n.get(b),
-            frame: glam::DQuat::from_xyzw(f[0][b], f[1][b], f[2][b], f[3][b]),
-            t1: self.t1.get(b),
-            t2: self.t2.get(b),
-        }
-    }
-
-    #[inline(always)]
-    fn set(&mut self, b: usize, k: &BondKinematics) {
-        self.r[b] = k.r;
-        self.n.set(b, k.n);
-        [self.frame[0][b], self.frame[1][b], self.frame[2][b], self.frame[3][b]] =
-            [k.frame.x, k.frame.y, k.frame.z, k.frame.w];
-        self.t1.set(b, k.t1);
-        self.t2.set(b, k.t2);
     }
 }
 
@@ -539,9 +479,6 @@ struct BondBatch {
     crack_friction: [f64; BOND_LANES],
     /// the bonds' states, copied in from their group and back (contiguous copies)
     state: StateColumns<[f64; BOND_LANES]>,
-    /// each lane's motion and geometry this step
-    /// ([`bond_kinematics`](crate::contact::bond::bond_kinematics)), between the law's loops
-    kinematics: KinematicsLanes,
     // output
     force_on_i: Lanes3<BOND_LANES>,
     torque_on_i: Lanes3<BOND_LANES>,
@@ -595,7 +532,6 @@ impl BondBatch {
             cracked: [false; BOND_LANES],
             crack_friction: [0.0; BOND_LANES],
             state: StateColumns::default(),
-            kinematics: KinematicsLanes::ZERO,
             force_on_i: Lanes3::<BOND_LANES>::ZERO,
             torque_on_i: Lanes3::<BOND_LANES>::ZERO,
             torque_on_j: Lanes3::<BOND_LANES>::ZERO,
@@ -723,28 +659,16 @@ impl BondBatch {
         self.screen_bound[b] = l[0].abs() * a[0] + l[1] * a[1] + l[2] * a[2] + l[3] * a[3];
     }
 
-    /// The bond law on every lane, the states read and written in place, with the small-spin
-    /// rotation (the caller checked every spin is small), in three branch-free loops over all
-    /// lanes that the compiler vectorises: the pair's motion ([`pair_motion`]), the carried
-    /// frame ([`carried_frame`]), the response ([`bond_response`]). Each is short enough for
-    /// the processor to overlap the lanes' long dependency chains (square root, division,
-    /// quaternion products); one loop of all three, the same arithmetic and bits, ran ≈ 12%
-    /// slower on the bonded bench (pack_10000, alternated runs, README "Cost").
+    /// The bond law on every lane, the states read and written in place: one branch-free
+    /// loop the compiler vectorises, with the small-spin rotation (the caller checked every
+    /// spin is small).
     #[inline(always)]
     fn apply_law<const ADVANCE: bool, const CRACKS: bool>(&mut self, c: &ConstantGroup, dt: f64) {
         for b in 0..BOND_LANES {
-            let m = pair_motion(self.state.frame_of(b), &self.input(b), dt);
-            self.kinematics.set_motion(b, &m);
-        }
-        for b in 0..BOND_LANES {
-            let k = carried_frame(self.state.frame_of(b), &self.kinematics.motion(b), PairRotation::small);
-            self.kinematics.set(b, &k);
-        }
-        for b in 0..BOND_LANES {
             let input = self.input(b);
             let mut state = self.state.get(b);
-            let k = self.kinematics.get(b);
-            let o = bond_response::<ADVANCE, CRACKS>(&mut state, &k, &self.constants(c, b), &input, dt);
+            let o =
+                bond_force_with::<ADVANCE, CRACKS>(&mut state, &self.constants(c, b), &input, dt, PairRotation::small);
             if ADVANCE {
                 self.state.set(b, &state);
             }

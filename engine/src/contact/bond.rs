@@ -389,93 +389,16 @@ pub fn bond_force_with<const ADVANCE: bool, const CRACKS: bool>(
     dt: f64,
     rotation: impl Fn(DVec3, DVec3, f64) -> PairRotation,
 ) -> BondOutput {
-    let kinematics = bond_kinematics(state.frame, input, dt, rotation);
-    bond_response::<ADVANCE, CRACKS>(state, &kinematics, c, input, dt)
-}
-
-/// The pair's geometry this step, the first half of [`bond_force_with`]: the centre distance,
-/// the unit normal, the bond frame carried from the last step ([`PairRotation`]) and its
-/// tangent axes.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct BondKinematics {
-    /// centre distance `r = |x_i − x_j|`, m
-    pub r: f64,
-    /// unit normal `(x_i − x_j)/r`
-    pub n: DVec3,
-    /// the frame turned with the pair (its normal `n`, to rounding)
-    pub frame: DQuat,
-    /// the frame's tangent axes in world coordinates
-    pub t1: DVec3,
-    pub t2: DVec3,
-}
-
-/// The distance, normal and carried frame of a bond whose frame was `frame` at the last step
-/// ([`BondKinematics`]): [`pair_motion`], then [`carried_frame`]. It depends on nothing but
-/// the frame and the motion, so the engine runs each part on a whole batch of bonds before
-/// [`bond_response`] (short vector loops instead of one long one, whose dependency chain —
-/// two square roots and divisions, two quaternion products — the processor could not overlap
-/// between lanes).
-#[inline(always)]
-pub fn bond_kinematics(
-    frame: DQuat,
-    input: &BondInput,
-    dt: f64,
-    rotation: impl Fn(DVec3, DVec3, f64) -> PairRotation,
-) -> BondKinematics {
-    carried_frame(frame, &pair_motion(frame, input, dt), rotation)
-}
-
-/// What turns a bond's frame over a step: the centre distance and unit normal now, the normal
-/// at the last step and the pair's mean spin angle about the normal, `½(ω_i + ω_j)·n dt`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PairMotion {
-    pub r: f64,
-    pub n: DVec3,
-    pub normal_before: DVec3,
-    pub spin: f64,
-}
-
-/// [`PairMotion`] of a bond whose frame was `frame` at the last step (the first part of
-/// [`bond_kinematics`]).
-#[inline(always)]
-pub fn pair_motion(frame: DQuat, input: &BondInput, dt: f64) -> PairMotion {
-    let r = dot(input.d, input.d).sqrt();
-    let inv_r = 1.0 / r;
-    let n = input.d * inv_r;
-    let spin = 0.5 * dot(input.omega_i + input.omega_j, input.d) * inv_r * dt;
-    PairMotion { r, n, normal_before: frame_axes(frame)[2], spin }
-}
-
-/// The frame `frame` carried by the pair's motion ([`PairRotation`] built by `rotation`), and
-/// its tangent axes (the second part of [`bond_kinematics`]).
-#[inline(always)]
-pub fn carried_frame(
-    frame: DQuat,
-    motion: &PairMotion,
-    rotation: impl Fn(DVec3, DVec3, f64) -> PairRotation,
-) -> BondKinematics {
-    let PairMotion { r, n, normal_before, spin } = *motion;
-    let frame = rotation(normal_before, n, spin).carry(frame);
-    let [t1, t2, _] = frame_axes(frame);
-    BondKinematics { r, n, frame, t1, t2 }
-}
-
-/// The forces, moments and loads of a bond at this step's geometry `kinematics`
-/// ([`bond_kinematics`] of its state's frame), the second half of [`bond_force_with`]; with
-/// `ADVANCE` the state moves on (its frame becomes `kinematics.frame`).
-#[inline(always)]
-pub fn bond_response<const ADVANCE: bool, const CRACKS: bool>(
-    state: &mut BondState,
-    kinematics: &BondKinematics,
-    c: &BondConstants,
-    input: &BondInput,
-    dt: f64,
-) -> BondOutput {
     let (k, preload, damping) = (&c.stiffness, c.preload, c.damping);
     // without `CRACKS` the caller guarantees an intact bond: the cracked law folds away
     debug_assert!(CRACKS || !c.crack.cracked);
     let crack = Crack { cracked: CRACKS && c.crack.cracked, friction: c.crack.friction };
-    let BondKinematics { r, n, frame, t1, t2 } = *kinematics;
+    let r = dot(input.d, input.d).sqrt();
+    let inv_r = 1.0 / r;
+    let n = input.d * inv_r;
+    let spin = 0.5 * dot(input.omega_i + input.omega_j, input.d) * inv_r * dt;
+    let frame = rotation(state.normal(), n, spin).carry(state.frame);
+    let [t1, t2, _] = frame_axes(frame);
     // components along the tangent axes (the normal part drops out: the frame's normal is `n`)
     let to_frame = |v: DVec3| DVec2::new(dot(v, t1), dot(v, t2));
     let to_world = |v: DVec2| scaled_plus(v.x, t1, v.y * t2);
