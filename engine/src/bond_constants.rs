@@ -5,8 +5,8 @@
 //!
 //! Why groups: the bond loop reads fourteen constant components per bond. Stored one array per
 //! component (as they were until checkpoint format 6), they are fourteen memory streams at
-//! once beside the nine of the states; on pack_50000 the bonded step waits on them (README
-//! "Cost": removing ten of the fourteen streams made the contacts-only bonded bench ≈ 16%
+//! once beside the nine of the states; on pack_50000 the bonded step waits on them
+//! (`docs/bond-cost-log.md`: removing ten of the fourteen streams made the contacts-only bonded bench ≈ 16%
 //! faster, measured once). In groups, they are one stream, and a run of the loop's lanes
 //! aligned with a group copies each component with vector moves, as the columns did.
 

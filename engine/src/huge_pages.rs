@@ -4,7 +4,7 @@
 //! spin, radius, force, torque) at scattered indices while the bond streams pass through the
 //! caches: with 4 KiB pages a 50 000-grain pack's grain arrays span ≈ 1 800 pages and the
 //! translation misses stall the partners' loads (measured once on the bonded bench: +8% at 1
-//! thread, +15% at 2 with this allocator; the uncemented bench unchanged; README "Cost").
+//! thread, +15% at 2 with this allocator; the uncemented bench unchanged; `docs/bond-cost-log.md`).
 //! Linux gives huge pages to a mapping only where it asks for them (`madvise(MADV_HUGEPAGE)`,
 //! the kernel's default `transparent_hugepage = madvise` mode) and only over whole, aligned
 //! 2 MiB ranges, which `malloc` does not provide; this allocator does.

@@ -282,8 +282,8 @@ impl Batch {
 /// The grain arrays sliced to one length (the particle count) and the pair arrays to another
 /// (the pair count): one bounds check per index then covers every array read with it. A
 /// check per array, as plain indexing gives, cost ≈ 25 instructions a bond in the bond gather
-/// and 0.57 M instructions a step in the uncemented pack_10000 bench (cachegrind, README
-/// "Cost").
+/// and 0.57 M instructions a step in the uncemented pack_10000 bench (cachegrind,
+/// `docs/bond-cost-log.md`).
 struct Checked<'a> {
     position: &'a [DVec3],
     velocity: &'a [DVec3],

@@ -128,7 +128,7 @@ pub fn flip_tangent(v: DVec2) -> DVec2 {
 // The law's arithmetic is written with fused multiply–adds (`f64::mul_add`: `a·b + c` rounded
 // once, IEEE 754 `fusedMultiplyAdd`, so the same bits on every machine, vector lanes or not —
 // the SIMD lanes and the scalar law agree bit for bit): ≈ 25 fewer instructions a bond than
-// separate products and sums (cachegrind, README "Cost"), and a rounding fewer in each.
+// separate products and sums (cachegrind, `docs/bond-cost-log.md`), and a rounding fewer in each.
 
 /// `a b + c`, rounded once.
 #[inline(always)]
