@@ -14,7 +14,7 @@
 
 use crate::checkpoint::{self, Checkpoint};
 use crate::scene::{RandomPack, Scene, SceneError, TimeSpec};
-use crate::stage::{Hold, Lateral, Stage};
+use crate::stage::{Compact, Hold, Lateral, Stage};
 use engine::contact::HertzMindlin;
 use engine::measures::StateMeasures;
 use engine::observer::{Observer, StageReport};
@@ -1174,7 +1174,27 @@ fn measured_point(
 const CONVERGENCE_OF_BAND: f64 = 0.1;
 
 /// Run one stage (not a checkpoint stage, which `drive` handles); returns its curve point.
+/// A compact stage's own `friction` holds while it runs (also when it resumes from a
+/// checkpoint); every other stage, and everything after the stage, has the material's.
 fn run_stage(
+    ctx: &Context,
+    state: &mut RunState,
+    stage: &Stage,
+    observer: &mut dyn Observer,
+) -> Result<CurvePoint, RunError> {
+    let material = ctx.scene.material.friction;
+    state.sim.law.friction = match stage {
+        Stage::Compact(Compact { friction: Some(mu), .. }) => *mu,
+        _ => material,
+    };
+    let point = run_stage_to_equilibrium(ctx, state, stage, observer);
+    state.sim.law.friction = material;
+    point
+}
+
+/// [`run_stage`]'s steps: the stage's loading until its equilibrium (or the diagnosis of a
+/// stage that does not get there).
+fn run_stage_to_equilibrium(
     ctx: &Context,
     state: &mut RunState,
     stage: &Stage,

@@ -2,7 +2,7 @@
 //!
 //! | kind | keys | what it does |
 //! |---|---|---|
-//! | `compact` | `pressure = P` or `stress = [sx, sy, sz]`; `shear_stress = [syz, sxz, sxy]` (default 0) | servo the whole stress tensor of the cell to the target (loading or unloading) and hold it until equilibrium |
+//! | `compact` | `pressure = P` or `stress = [sx, sy, sz]`; `shear_stress = [syz, sxz, sxy]` (default 0); `friction` (default the material's) | servo the whole stress tensor of the cell to the target (loading or unloading) and hold it until equilibrium, with the grain contacts' Coulomb coefficient `friction` during the stage (a low value prepares a dense pack; the material's friction is back at the stage's end) |
 //! | `strain` | `axis`, `strain`, `rate`, `lateral = "oedometric" \| "triaxial"`, `lateral_stress` | strain one axis at `rate` (1/s) until its strain has changed by `strain` (negative shortens); the lateral axes held at zero strain (oedometric) or at `lateral_stress` (triaxial; default the current mean lateral stress); shear stress held at zero |
 //! | `relax` | `hold = "stress" \| "strain"` | hold the stress at the start of the stage (servo) or the cell fixed until equilibrium |
 //! | `checkpoint` | `file` (default `stage_N.ckpt`) | write a checkpoint of the run to `DIR/file` |
@@ -36,6 +36,13 @@ pub struct Compact {
     /// off-diagonal targets (yz, xz, xy), Pa
     pub shear_stress: [f64; 3],
     pub equilibrium: Equilibrium,
+    /// Coulomb friction coefficient of the grain contacts during this stage only (default: the
+    /// material's): a low value prepares a dense pack, e.g. the paper's random pack of porosity
+    /// ≈ 36% and coordination ≈ 9 (Dvorkin & Yin 1995, after eqn 2), which glass friction
+    /// (0.5) does not reach under hydrostatic loading. The material's friction is back when the
+    /// stage ends: contacts keep their shear springs (capped at this stage's μ F_n).
+    #[serde(default)]
+    pub friction: Option<f64>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -165,7 +172,12 @@ pub const KINDS: [&str; 8] = ["compact", "strain", "relax", "checkpoint", "cemen
 impl Stage {
     /// A hydrostatic compact stage at `pressure` (Pa) with the scene's equilibrium settings.
     pub fn hydrostatic(pressure: f64) -> Self {
-        Stage::Compact(Compact { stress: [pressure; 3], shear_stress: [0.0; 3], equilibrium: Equilibrium::default() })
+        Stage::Compact(Compact {
+            stress: [pressure; 3],
+            shear_stress: [0.0; 3],
+            equilibrium: Equilibrium::default(),
+            friction: None,
+        })
     }
 
     pub fn kind(&self) -> &'static str {
@@ -323,7 +335,17 @@ fn parse_stage(index: usize, table: &toml::Table) -> Result<Stage, SceneError> {
                 }
             };
             let shear_stress = f.triple("shear_stress", Dimension::Pressure)?.unwrap_or([0.0; 3]);
-            Stage::Compact(Compact { stress, shear_stress, equilibrium: f.equilibrium()? })
+            let friction = f.quantity("friction", Dimension::Dimensionless)?;
+            if let Some(mu) = friction {
+                if !(mu.is_finite() && mu >= 0.0) {
+                    return Err(range(
+                        &f.key("friction"),
+                        mu,
+                        "finite, ≥ 0 (the Coulomb coefficient during this stage)",
+                    ));
+                }
+            }
+            Stage::Compact(Compact { stress, shear_stress, equilibrium: f.equilibrium()?, friction })
         }
         "strain" => {
             let axis = match f.word("axis", &["x", "y", "z"])? {
@@ -715,6 +737,10 @@ file = "after.ckpt"
         assert!(e.contains("stage[2].presure") && e.contains("valid keys"), "{e}");
         let e = err(&format!("{one}[[stage]]\nkind = \"compact\"\npressure = \"1 MPascal\"\n"));
         assert!(e.contains("stage[2].pressure"), "{e}");
+        let e = err(&format!("{one}[[stage]]\nkind = \"compact\"\npressure = 2e6\nfriction = -0.1\n"));
+        assert!(e.contains("stage[2].friction") && e.contains("≥ 0"), "{e}");
+        let s = parse(&format!("{one}friction = 0.05\n")).unwrap();
+        assert!(matches!(s[0], Stage::Compact(Compact { friction: Some(mu), .. }) if mu == 0.05));
         let e = err("[[stage]]\nkind = \"relax\"\n");
         assert!(e.contains("stage[1].kind") && e.contains("compact stage before"), "{e}");
         let e = err("[[stage]]\npressure = 1e6\n");

@@ -145,3 +145,29 @@ fn affine_moduli_equal_the_uniform_strain_sum_with_cracked_cement() {
     assert!(r.affine_vs_uniform_strain <= 0.01, "{}", r.affine_vs_uniform_strain);
     assert!(r.bulk_modulus.unwrap() < r.bulk_modulus_affine);
 }
+
+/// A compact stage's own `friction` holds during that stage only: a pack compacted with
+/// μ = 0.05 is the pack of a scene whose material has μ = 0.05 bit for bit (denser and better
+/// coordinated than one compacted at glass's 0.5, as frictional packs are looser), and the
+/// probe after it has the material's friction back (its shear modulus is that of μ = 0.5
+/// contacts: higher than the μ = 0.05 pack's).
+#[test]
+fn a_compact_stage_friction_holds_during_that_stage_only() {
+    let probe = "[[stage]]\nkind = \"probe\"\nmodes = [\"isotropic\", \"shear\"]\n";
+    let prepared = HEAD.replace("pressure = \"20 MPa\"\n", "pressure = \"20 MPa\"\nfriction = 0.05\n");
+    let slippery = HEAD.replace("friction = 0.5\n", "friction = 0.05\n");
+    assert!(prepared != HEAD && slippery != HEAD);
+    let [a, b, c] = [prepared, slippery, HEAD.to_string()].map(|h| moduli(&format!("{h}{probe}")).remove(0));
+    assert_eq!(a.porosity.to_bits(), b.porosity.to_bits(), "the stage's friction acts during the stage");
+    assert_eq!(a.coordination.to_bits(), b.coordination.to_bits());
+    assert!(
+        a.porosity < c.porosity - 0.01 && a.coordination > c.coordination + 0.5,
+        "φ {} vs {}, C {} vs {}",
+        a.porosity,
+        c.porosity,
+        a.coordination,
+        c.coordination
+    );
+    let (ga, gb) = (a.shear_modulus.unwrap(), b.shear_modulus.unwrap());
+    assert!(ga > 1.2 * gb, "the probe has the material's friction back: G {ga:e} against {gb:e}");
+}
