@@ -242,6 +242,17 @@ impl<'a> Fields<'a> {
         Ok(v)
     }
 
+    /// A Coulomb friction coefficient: dimensionless, finite, ≥ 0.
+    fn friction(&mut self, k: &'static str) -> Result<Option<f64>, SceneError> {
+        let v = self.quantity(k, Dimension::Dimensionless)?;
+        if let Some(mu) = v {
+            if mu < 0.0 {
+                return Err(range(&self.key(k), mu, "finite, ≥ 0 (a Coulomb coefficient)"));
+            }
+        }
+        Ok(v)
+    }
+
     fn triple(&mut self, k: &'static str, dim: Dimension) -> Result<Option<[f64; 3]>, SceneError> {
         let Some(v) = self.get(k) else { return Ok(None) };
         let key = self.key(k);
@@ -335,16 +346,7 @@ fn parse_stage(index: usize, table: &toml::Table) -> Result<Stage, SceneError> {
                 }
             };
             let shear_stress = f.triple("shear_stress", Dimension::Pressure)?.unwrap_or([0.0; 3]);
-            let friction = f.quantity("friction", Dimension::Dimensionless)?;
-            if let Some(mu) = friction {
-                if !(mu.is_finite() && mu >= 0.0) {
-                    return Err(range(
-                        &f.key("friction"),
-                        mu,
-                        "finite, ≥ 0 (the Coulomb coefficient during this stage)",
-                    ));
-                }
-            }
+            let friction = f.friction("friction")?;
             Stage::Compact(Compact { stress, shear_stress, equilibrium: f.equilibrium()?, friction })
         }
         "strain" => {
@@ -587,17 +589,12 @@ fn parse_cement(f: &mut Fields) -> Result<CementStage, SceneError> {
         Some("confined") => AfterFailureChoice::Confined,
         _ => AfterFailureChoice::Contact,
     };
-    let crack_friction = f.quantity("crack_friction", Dimension::Dimensionless)?;
-    if let Some(mu) = crack_friction {
-        if !(mu >= 0.0 && mu.is_finite()) {
-            return Err(range(&f.key("crack_friction"), mu, "finite, ≥ 0"));
-        }
-        if after_failure != AfterFailureChoice::Confined {
-            return Err(key_error(
-                &f.key("crack_friction"),
-                "only with after_failure = \"confined\" (a failed bond is otherwise a Hertz–Mindlin contact with the material's friction)",
-            ));
-        }
+    let crack_friction = f.friction("crack_friction")?;
+    if crack_friction.is_some() && after_failure != AfterFailureChoice::Confined {
+        return Err(key_error(
+            &f.key("crack_friction"),
+            "only with after_failure = \"confined\" (a failed bond is otherwise a Hertz–Mindlin contact with the material's friction)",
+        ));
     }
     Ok(CementStage {
         name,
