@@ -678,12 +678,14 @@ impl BondBatch {
     #[inline(always)]
     fn apply_law<const ADVANCE: bool, const CRACKS: bool>(&mut self, c: &ConstantGroup, dt: f64) {
         // the centre distances first, a loop of their own: the square root and the division
-        // that head each lane's chain then overlap across the lanes
-        let mut distance = [(0.0, 0.0); BOND_LANES];
-        for (b, r) in distance.iter_mut().enumerate() {
-            *r = centre_distance(self.d.get(b));
+        // that head each lane's chain then overlap across the lanes (two arrays, not an array
+        // of pairs, which the vector loop would interleave)
+        let (mut distance, mut inverse) = ([0.0; BOND_LANES], [0.0; BOND_LANES]);
+        for b in 0..BOND_LANES {
+            (distance[b], inverse[b]) = centre_distance(self.d.get(b));
         }
-        for (b, &r) in distance.iter().enumerate() {
+        for b in 0..BOND_LANES {
+            let r = (distance[b], inverse[b]);
             let input = self.input(b);
             let mut state = self.state.get(b);
             let o =

@@ -172,7 +172,10 @@ pub fn length_squared_2(v: DVec2) -> f64 {
 #[inline(always)]
 pub fn length_bound_2(v: DVec2) -> f64 {
     let (x, y) = (v.x.abs(), v.y.abs());
-    1.0824 * x.max(y).max((x + y) * std::f64::consts::FRAC_1_SQRT_2)
+    // plain selects rather than `f64::max` (whose NaN rule costs two more instructions a
+    // lane): a NaN component gives a NaN or the other bound, as `max` would
+    let larger = |a: f64, b: f64| if a > b { a } else { b };
+    1.0824 * larger(larger(x, y), (x + y) * std::f64::consts::FRAC_1_SQRT_2)
 }
 
 /// `a ⊗ b` (first `b`, then `a`).
@@ -223,17 +226,23 @@ fn normalised(q: DQuat) -> DQuat {
 /// `q / |q|` given `|q|²`.
 #[inline(always)]
 fn normalised_with(q: DQuat, norm_squared: f64) -> DQuat {
-    let inv = 1.0 / norm_squared.sqrt();
+    normalised_by(q, 1.0 / norm_squared)
+}
+
+/// `q / |q|` given `1/|q|²` (a square root, no division).
+#[inline(always)]
+fn normalised_by(q: DQuat, inverse_norm_squared: f64) -> DQuat {
+    let inv = inverse_norm_squared.sqrt();
     DQuat::from_xyzw(q.x * inv, q.y * inv, q.z * inv, q.w * inv)
 }
 
-/// The two tangent axes of the frame of a quaternion `q` of any norm, given `|q|²`: the first
-/// two columns of its rotation matrix in homogeneous form (`(w² + x² − y² − z², 2(xy + wz),
-/// 2(xz − wy)) / |q|²`, …), so with one division and no square root.
+/// The two tangent axes of the frame of a quaternion `q` of any norm, given `1/|q|²`: the
+/// first two columns of its rotation matrix in homogeneous form (`(w² + x² − y² − z², 2(xy +
+/// wz), 2(xz − wy)) / |q|²`, …), so with no square root (and the caller's one division).
 #[inline(always)]
-pub fn tangent_axes(q: DQuat, norm_squared: f64) -> [DVec3; 2] {
+pub fn tangent_axes(q: DQuat, inverse_norm_squared: f64) -> [DVec3; 2] {
     let (x, y, z, w) = (q.x, q.y, q.z, q.w);
-    let inv = 1.0 / norm_squared;
+    let inv = inverse_norm_squared;
     let twice = 2.0 * inv;
     let (ww, xx, yy, zz) = (w * w, x * x, y * y, z * z);
     [
@@ -345,8 +354,10 @@ pub struct PairRotation {
     cos_half: f64,
 }
 
-/// Below this angle (rad) the sine and cosine of half the spin are their Taylor polynomials
-/// (error below 1e-22 relative: h⁷/5040 and h⁶/720 at h = 5e-4).
+/// Below this angle (rad) the spin turns the frame by its Cayley rotation ([`PairRotation::small`]):
+/// by `2 atan(spin/2)`, within `spin³/12` of the spin (8e-11 rad at this bound, 1e-22 at a
+/// typical 1e-7 rad a step) — far below the error of the spin itself, the mean spin over the
+/// step taken from the grains' angular velocities (first order in `dt`).
 pub const SMALL_SPIN: f64 = 1e-3;
 
 impl PairRotation {
@@ -365,15 +376,13 @@ impl PairRotation {
         spin.abs() < SMALL_SPIN
     }
 
-    /// The rotation for a small spin (`|spin| <` [`SMALL_SPIN`]): the half angle's sine and
-    /// cosine as Taylor polynomials, no branch.
+    /// The rotation for a small spin (`|spin| <` [`SMALL_SPIN`]), no branch: the spin's Cayley
+    /// rotation, the unnormalised quaternion `(0, 0, h, 1)` with `h = spin/2` in the frame
+    /// (norm `√(1 + h²)`, carried by [`carry`](Self::carry)), which turns by `2 atan(h)`: no
+    /// sine, no cosine, and two of the four products of the spin's quaternion drop out.
     #[inline(always)]
     pub fn small(n_old: DVec3, n_new: DVec3, spin: f64) -> Self {
-        let h = 0.5 * spin;
-        let h2 = h * h;
-        let sin = h * (1.0 - h2 * (1.0 / 6.0) * (1.0 - h2 * (1.0 / 20.0)));
-        let cos = 1.0 - h2 * (0.5 - h2 * (1.0 / 24.0));
-        Self::compose(n_old, n_new, sin, cos)
+        Self::compose(n_old, n_new, 0.5 * spin, 1.0)
     }
 
     #[inline(always)]
@@ -396,7 +405,11 @@ impl PairRotation {
     /// squared norm as the product of the factors' (the norm is multiplicative: equal to the
     /// product's own to rounding, and known before the product is, which takes a sum of
     /// squares off the law's critical path; the stored frame is normalised with it every
-    /// step, so its norm stays 1 to a few ulp without drifting).
+    /// step, so its norm stays 1 to a few ulp without drifting). The minimal rotation's
+    /// squared norm is `|n_old × n_new|² + (1 + n_old·n_new)² = 2(1 + n_old·n_new)`, twice its
+    /// `w`, for unit normals: one product, ready as soon as `w` is (the normals' own rounding
+    /// leaves the frame's norm off 1 by a few ulp, which the next step's `|frame|²` measures,
+    /// so it does not accumulate — tested over 200 000 tumbling steps).
     #[inline(always)]
     pub fn carry(&self, frame: DQuat) -> (DQuat, f64) {
         let p = quat_mul(self.minimal, frame);
@@ -408,7 +421,7 @@ impl PairRotation {
             fma(p.z, c, p.w * s),
             fma(p.w, c, -(p.z * s)),
         );
-        (q, norm_squared(self.minimal) * norm_squared(frame) * fma(s, s, c * c))
+        (q, (2.0 * self.minimal.w) * norm_squared(frame) * fma(s, s, c * c))
     }
 }
 
@@ -488,7 +501,9 @@ pub fn bond_force_at<const ADVANCE: bool, const CRACKS: bool>(
     let n = input.d * inv_r;
     let spin = 0.5 * dot(input.omega_i + input.omega_j, input.d) * inv_r * dt;
     let (turned, turned_norm_squared) = rotation(state.normal(), n, spin).carry(state.frame);
-    let [t1, t2] = tangent_axes(turned, turned_norm_squared);
+    // one division for both the tangent axes and the stored frame's normalisation
+    let turned_inverse_norm_squared = 1.0 / turned_norm_squared;
+    let [t1, t2] = tangent_axes(turned, turned_inverse_norm_squared);
     // components along the tangent axes (the normal part drops out: the frame's normal is `n`)
     let to_frame = |v: DVec3| DVec2::new(dot(v, t1), dot(v, t2));
     let to_world = |v: DVec2| scaled_plus(v.x, t1, v.y * t2);
@@ -527,7 +542,7 @@ pub fn bond_force_at<const ADVANCE: bool, const CRACKS: bool>(
         let stored = if sliding { shear_sliding } else { shear };
         // the stored frame normalised (the rotation's own norm, and rounding, which would
         // otherwise accumulate): off the force's critical path
-        let frame = normalised_with(turned, turned_norm_squared);
+        let frame = normalised_by(turned, turned_inverse_norm_squared);
         *state = BondState { frame, shear_force: stored, twisting_moment: twist, bending_moment: bending };
     }
     let f_t = if sliding {
@@ -636,14 +651,21 @@ mod tests {
             assert!((w.length() - v.length()).abs() < 1e-15);
         }
         assert_eq!(rotate_with_pair(v, a, a, 0.0), v);
-        // the small-angle spin is the exact one: its Taylor error is 1e-22, what is left is
-        // rounding (a few ulp of the vector; measured 1.6e-16 on a vector of length 1.05)
-        let exact = {
-            let v1 = rotate_with_pair(v, a, b, 0.0);
-            let (s, c) = 5e-4f64.sin_cos();
+        // a small spin turns by its Cayley angle 2 atan(spin/2) (to rounding: a few ulp of the
+        // vector), within spin³/12 of the spin; a large one by the spin itself
+        let turned_by = |v1: DVec3, angle: f64| {
+            let (s, c) = angle.sin_cos();
             v1 * c + b.cross(v1) * s + b * (b.dot(v1) * (1.0 - c))
         };
-        assert!((rotate_with_pair(v, a, b, 5e-4) - exact).length() < 4.0 * f64::EPSILON * v.length());
+        let v1 = rotate_with_pair(v, a, b, 0.0);
+        for spin in [5e-4, -9e-4, 1e-7] {
+            assert!(PairRotation::is_small(spin));
+            let cayley = 2.0 * (0.5 * spin).atan();
+            assert!((cayley - spin).abs() <= spin.abs().powi(3) / 12.0);
+            let w = rotate_with_pair(v, a, b, spin);
+            assert!((w - turned_by(v1, cayley)).length() < 4.0 * f64::EPSILON * v.length(), "{spin}");
+        }
+        assert!((rotate_with_pair(v, a, b, 0.4) - turned_by(v1, 0.4)).length() < 4.0 * f64::EPSILON * v.length());
     }
 
     /// A bond carried through 200 000 steps of tumbling (the pair turning and spinning by up to
@@ -668,7 +690,7 @@ mod tests {
             bond_force(&mut s, &c, &i, dt, true);
             let n = d.normalize();
             let (turned, norm_squared) = PairRotation::new(s.normal(), n, 0.0).carry(s.frame);
-            let [t1, t2] = tangent_axes(turned, norm_squared);
+            let [t1, t2] = tangent_axes(turned, 1.0 / norm_squared);
             worst = worst
                 .max((s.frame.length() - 1.0).abs())
                 .max((s.normal() - n).length())
