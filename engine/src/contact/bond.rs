@@ -354,10 +354,8 @@ pub struct PairRotation {
     cos_half: f64,
 }
 
-/// Below this angle (rad) the spin turns the frame by its Cayley rotation ([`PairRotation::small`]):
-/// by `2 atan(spin/2)`, within `spin³/12` of the spin (8e-11 rad at this bound, 1e-22 at a
-/// typical 1e-7 rad a step) — far below the error of the spin itself, the mean spin over the
-/// step taken from the grains' angular velocities (first order in `dt`).
+/// Below this angle (rad) the spin's rotation is built from the tangent of its half angle as a
+/// polynomial ([`PairRotation::small`]; it turns the frame by the spin to within 1e-17 rad).
 pub const SMALL_SPIN: f64 = 1e-3;
 
 impl PairRotation {
@@ -376,13 +374,16 @@ impl PairRotation {
         spin.abs() < SMALL_SPIN
     }
 
-    /// The rotation for a small spin (`|spin| <` [`SMALL_SPIN`]), no branch: the spin's Cayley
-    /// rotation, the unnormalised quaternion `(0, 0, h, 1)` with `h = spin/2` in the frame
-    /// (norm `√(1 + h²)`, carried by [`carry`](Self::carry)), which turns by `2 atan(h)`: no
+    /// The rotation for a small spin (`|spin| <` [`SMALL_SPIN`]), no branch: the unnormalised
+    /// quaternion `(0, 0, tan(h), 1)`, `h = spin/2`, in the frame (norm `1/cos h`, carried by
+    /// [`carry`](Self::carry)) — the spin's own rotation with the tangent as a polynomial: no
     /// sine, no cosine, and two of the four products of the spin's quaternion drop out.
     #[inline(always)]
     pub fn small(n_old: DVec3, n_new: DVec3, spin: f64) -> Self {
-        Self::compose(n_old, n_new, 0.5 * spin, 1.0)
+        // tan(h) = h (1 + h²/3 + 2h⁴/15 + …), h = spin/2: the term left out turns the frame by
+        // 4h⁵/15 < 1e-17 rad at |h| < 5e-4, below the frame's rounding
+        let h = 0.5 * spin;
+        Self::compose(n_old, n_new, h * fma(h * h, 1.0 / 3.0, 1.0), 1.0)
     }
 
     #[inline(always)]
@@ -651,21 +652,18 @@ mod tests {
             assert!((w.length() - v.length()).abs() < 1e-15);
         }
         assert_eq!(rotate_with_pair(v, a, a, 0.0), v);
-        // a small spin turns by its Cayley angle 2 atan(spin/2) (to rounding: a few ulp of the
-        // vector), within spin³/12 of the spin; a large one by the spin itself
+        // a small spin (the tangent of its half angle a polynomial, error < 1e-17 rad) and a
+        // large one (sine and cosine) turn by the spin itself: what is left is rounding (a few
+        // ulp of the vector; measured 1.6e-16 on a vector of length 1.05)
         let turned_by = |v1: DVec3, angle: f64| {
             let (s, c) = angle.sin_cos();
             v1 * c + b.cross(v1) * s + b * (b.dot(v1) * (1.0 - c))
         };
         let v1 = rotate_with_pair(v, a, b, 0.0);
-        for spin in [5e-4, -9e-4, 1e-7] {
-            assert!(PairRotation::is_small(spin));
-            let cayley = 2.0 * (0.5 * spin).atan();
-            assert!((cayley - spin).abs() <= spin.abs().powi(3) / 12.0);
+        for spin in [9.99e-4, 5e-4, -9e-4, 1e-7, 0.4] {
             let w = rotate_with_pair(v, a, b, spin);
-            assert!((w - turned_by(v1, cayley)).length() < 4.0 * f64::EPSILON * v.length(), "{spin}");
+            assert!((w - turned_by(v1, spin)).length() < 4.0 * f64::EPSILON * v.length(), "{spin}");
         }
-        assert!((rotate_with_pair(v, a, b, 0.4) - turned_by(v1, 0.4)).length() < 4.0 * f64::EPSILON * v.length());
     }
 
     /// A bond carried through 200 000 steps of tumbling (the pair turning and spinning by up to
