@@ -220,13 +220,7 @@ fn norm_squared(q: DQuat) -> f64 {
 /// `q / |q|`.
 #[inline(always)]
 fn normalised(q: DQuat) -> DQuat {
-    normalised_with(q, norm_squared(q))
-}
-
-/// `q / |q|` given `|q|²`.
-#[inline(always)]
-fn normalised_with(q: DQuat, norm_squared: f64) -> DQuat {
-    normalised_by(q, 1.0 / norm_squared)
+    normalised_by(q, 1.0 / norm_squared(q))
 }
 
 /// `q / |q|` given `1/|q|²` (a square root, no division).
@@ -336,9 +330,10 @@ pub struct BondOutput {
 /// The rotation carrying a bond's tangent frame from the normal `n_old` to `n_new` (the
 /// minimal rotation), then about `n_new` by `spin` radians, built once per bond and step and
 /// applied to its frame. Both parts are kept unnormalised (the minimal rotation's
-/// `(n_old × n_new, 1 + n_old·n_new)`, the spin's half-angle sine and cosine): [`carry`]
-/// gives the rotated frame with its squared norm, and the law takes the tangent axes from it
-/// with one division and normalises the stored frame off its critical path
+/// `(n_old × n_new, 1 + n_old·n_new)`, the spin's half-angle sine and cosine or any common
+/// multiple of them): [`carry`] gives the rotated frame with its squared norm, and the law
+/// takes the tangent axes from it with one division and normalises the stored frame off its
+/// critical path
 /// ([`tangent_axes`]; `normalised`).
 ///
 /// The spin turns the frame about its own normal after the minimal rotation: `spin(n_new) ⊗
@@ -350,6 +345,8 @@ pub struct BondOutput {
 pub struct PairRotation {
     n_new: DVec3,
     minimal: DQuat,
+    /// the spin's half-angle sine and cosine up to a common factor (`tan h` and 1 for a small
+    /// spin): the spin quaternion `(n sin_half, cos_half)` is normalised where it is used
     sin_half: f64,
     cos_half: f64,
 }
