@@ -26,9 +26,15 @@ pub fn complete_k_e(m: f64) -> (f64, f64) {
 }
 
 /// `K(m)` and `E(m)` given both `m` and `m1 = 1 − m` (pass `m1` exactly when `m → 1`).
+///
+/// The iteration starts from `√m1`, so it needs `m1 > 0`; next to the singular point `m`
+/// may have rounded to 1 or an ulp above it, `m1` being the accurate complement.
 #[inline]
 pub fn complete_k_e_with(m: f64, m1: f64) -> (f64, f64) {
-    debug_assert!((0.0..1.0).contains(&m), "parameter m = {m} outside [0, 1)");
+    debug_assert!(
+        (0.0..=1.0 + 4.0 * f64::EPSILON).contains(&m) && m1 > 0.0 && m1 <= 1.0,
+        "parameters m = {m}, m1 = {m1} outside [0, 1] (to rounding), (0, 1]"
+    );
     let mut a = 1.0_f64;
     let mut g = m1.sqrt();
     // Σ 2^{n−1} c_n², c_0² = m.

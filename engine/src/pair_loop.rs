@@ -36,8 +36,6 @@ pub struct PairLoop<'a> {
     pub radius: &'a [f64],
     /// CSR of the half neighbour list
     pub first: &'a [u32],
-    /// the owner of each pair slot (the CSR row it is in)
-    pub owner: &'a [u32],
     pub partner: &'a [u32],
     pub image: &'a [PeriodicImage],
     /// per-pair damping prefactors `(γ_n, γ_t)/√a`
@@ -64,6 +62,9 @@ pub struct BondView<'a> {
     pub of_pair: &'a [u32],
     /// each bond's pair slot, and whether it is still in it (bonds are in slot order)
     pub slot: &'a [u32],
+    /// each bond's grains and periodic image, the slot's at the last rebuild, in bond order
+    /// ([`BondPair`]: the gather streams them instead of looking them up through `slot`)
+    pub pairs: &'a [BondPair],
     pub alive: &'a [bool],
     /// [`Bonds::loop_constants`](crate::bonds::Bonds::loop_constants)' groups: stiffness,
     /// damping, preload (normal and tangential), distance at formation, the yield screen's
@@ -75,6 +76,32 @@ pub struct BondView<'a> {
     /// bonds whose cement cracked and stays ([`crate::bonds::Bonds::cracked`]; may be
     /// shorter than the bonds: missing entries are intact)
     pub cracked: &'a [bool],
+}
+
+/// A bond's pair as the neighbour list had it at the last rebuild: the owner and partner
+/// grains (store indices) and the partner's periodic image. Derived from the bond's slot
+/// (`owner[slot]`, `partner[slot]`, `image[slot]`), in bond order, so that the bond loop
+/// reads it as one contiguous stream: through the slot, each bond's grains were a dependent
+/// load from the list's arrays before the grains' own loads could start (the bond loop's
+/// hottest instructions).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[repr(C)]
+pub struct BondPair {
+    pub owner: u32,
+    pub partner: u32,
+    pub image: PeriodicImage,
+}
+
+impl BondPair {
+    /// The pairs of bonds in slots `slot` of the list (`owner`, `partner`, `image` per slot).
+    pub fn of_slots(slot: &[u32], owner: &[u32], partner: &[u32], image: &[PeriodicImage]) -> Vec<BondPair> {
+        slot.iter()
+            .map(|&k| {
+                let k = k as usize;
+                BondPair { owner: owner[k], partner: partner[k], image: image[k] }
+            })
+            .collect()
+    }
 }
 
 /// A bond whose cement yielded in this force call.
@@ -289,7 +316,6 @@ struct Checked<'a> {
     velocity: &'a [DVec3],
     spin: &'a [DVec3],
     radius: &'a [f64],
-    owner: &'a [u32],
     partner: &'a [u32],
     image: &'a [PeriodicImage],
     damping: &'a [[f64; 2]],
@@ -305,7 +331,6 @@ impl PairLoop<'_> {
             velocity: &self.velocity[..grains],
             spin: &self.angular_velocity[..grains],
             radius: &self.radius[..grains],
-            owner: &self.owner[..pairs],
             partner: &self.partner[..pairs],
             image: &self.image[..pairs],
             damping: &self.damping[..pairs],
@@ -557,13 +582,15 @@ impl BondBatch {
         let v = &l.bonds;
         (self.lo, self.len) = (lo, hi);
         self.live = [false; BOND_LANES];
-        let Checked { position, velocity, spin, radius, owner, partner, image, .. } = l.checked();
+        let Checked { position, velocity, spin, radius, partner, image, .. } = l.checked();
         let (slot, alive) = (&v.slot[first + lo..first + hi], &v.alive[first + lo..first + hi]);
+        let pairs = &v.pairs[first + lo..first + hi];
         self.all_live = lo == 0 && hi == BOND_LANES && !alive.contains(&false);
         for (m, n) in (lo..hi).enumerate() {
-            let k = slot[m] as usize;
-            let (i, j) = (owner[k] as usize, partner[k] as usize);
-            let d = position[i] - position[j] - l.shifts.of(image[k]);
+            let (k, pair) = (slot[m] as usize, pairs[m]);
+            debug_assert!(pair.partner == partner[k] && pair.image == image[k], "bond pairs stale against the list");
+            let (i, j) = (pair.owner as usize, pair.partner as usize);
+            let d = position[i] - position[j] - l.shifts.of(pair.image);
             // a bond broken since the last rebuild keeps its slot number, but the slot is no
             // longer its pair's bond: the lane is computed (harmlessly) and ignored
             self.live[n] = alive[m];
@@ -860,7 +887,7 @@ fn screen_bound(o: &crate::contact::bond::BondOutput, a: [f64; 4]) -> f64 {
 const PREFETCH_AHEAD: usize = 2;
 
 /// Ask the memory system for constant group `group`, the same group of the states, and the
-/// group's pair slots.
+/// group's pair slots and pairs.
 #[inline(always)]
 fn prefetch_run(l: &PairLoop, states: &BondStatesMut<'_>, group: usize) {
     #[cfg(target_arch = "x86_64")]
@@ -882,6 +909,7 @@ fn prefetch_run(l: &PairLoop, states: &BondStatesMut<'_>, group: usize) {
         lines(states.group_address(group));
         lines(&l.bonds.constants[group]);
         lines(l.bonds.slot[group * GROUP..].as_ptr() as *const [u32; GROUP]);
+        lines(l.bonds.pairs[group * GROUP..].as_ptr() as *const [BondPair; GROUP]);
     }
 }
 

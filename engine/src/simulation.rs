@@ -9,7 +9,7 @@ use crate::contact::HertzMindlin;
 use crate::measures::{mat_to_array, StateMeasures};
 use crate::neighbor::NeighborList;
 use crate::pack::Pack;
-use crate::pair_loop::{BondView, PairLoop, PairRecord, SharedForces, YieldEvent};
+use crate::pair_loop::{BondPair, BondView, PairLoop, PairRecord, SharedForces, YieldEvent};
 use crate::pair_state::CarriedHistory;
 use crate::particles::{NewGrain, Particles};
 use crate::schedule::BlockSchedule;
@@ -92,6 +92,10 @@ pub struct Simulation {
     /// radius sum and R* are recomputed from the cached radii: less to stream per step)
     #[serde(skip)]
     pair_damping: Vec<[f64; 2]>,
+    /// each bond's grains and image from its slot, refreshed at every neighbour build (the
+    /// bond loop streams them in bond order)
+    #[serde(skip)]
+    bond_pairs: Vec<BondPair>,
     /// rigid walls (container scenes); none in periodic compaction
     #[serde(skip)]
     pub walls: Vec<crate::walls::Wall>,
@@ -155,6 +159,7 @@ impl Simulation {
             records_step: None,
             raw_net_force: 0.0,
             pair_damping: Vec::new(),
+            bond_pairs: Vec::new(),
             walls: Vec::new(),
             bonds: Bonds::default(),
             fines_volume: 0.0,
@@ -217,6 +222,7 @@ impl Simulation {
                 [k.damping_n, k.damping_t]
             })
             .collect();
+        self.bond_pairs = BondPair::of_slots(&self.bonds.slot, &nl.owner, &nl.partner, &nl.image);
     }
 
     /// After deserialising a checkpoint: rebuild what is derived from the stored state (the
@@ -606,7 +612,6 @@ impl Simulation {
             angular_velocity: &p.angular_velocity,
             radius: &p.radius,
             first: &nl.first,
-            owner: &nl.owner,
             partner: &nl.partner,
             image: &nl.image,
             damping: &self.pair_damping,
@@ -619,6 +624,7 @@ impl Simulation {
             bonds: BondView {
                 of_pair: &nl.bond,
                 slot: &bonds.slot,
+                pairs: &self.bond_pairs,
                 alive: &bonds.alive,
                 constants: bonds.loop_constants.groups(),
                 points: &bonds.points,
