@@ -62,8 +62,9 @@ impl Default for Options {
 }
 
 /// The whole state of a run. `Clone` is the in-memory snapshot (for probes); serde gives the
-/// checkpoint (everything but what is derived: the block schedule and the per-pair damping
-/// prefactors, rebuilt by [`Simulation::restore_derived`]; walls are not checkpointed).
+/// checkpoint (everything but what is derived: the block schedule, the per-pair damping
+/// prefactors and the bonds' pairs, rebuilt by [`Simulation::restore_derived`]; walls are not
+/// checkpointed).
 #[derive(Clone, Serialize, Deserialize)]
 pub struct Simulation {
     pub particles: Particles,
@@ -208,7 +209,8 @@ impl Simulation {
         self.timers.neighbor_seconds += secs(t.elapsed());
     }
 
-    /// The schedule and per-pair constants, which follow from the neighbour list.
+    /// The schedule, per-pair constants and the bonds' pairs, which follow from the neighbour
+    /// list.
     fn restore_derived_pair_data(&mut self) {
         self.schedule = BlockSchedule::new(self.particles.len(), &self.neighbors.first, &self.neighbors.partner);
         let (p, nl, law) = (&self.particles, &self.neighbors, &self.law);
@@ -226,7 +228,8 @@ impl Simulation {
     }
 
     /// After deserialising a checkpoint: rebuild what is derived from the stored state (the
-    /// block schedule and per-pair damping), exactly as the run that wrote it had them.
+    /// block schedule, per-pair damping and the bonds' pairs), exactly as the run that wrote it
+    /// had them.
     pub fn restore_derived(&mut self) {
         self.restore_derived_pair_data();
     }
