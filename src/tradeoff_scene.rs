@@ -3,9 +3,9 @@
 //! and 2, fit, punch), time-step safety factor, particle count — and each run's wall time is
 //! set against the change of the key outputs from the most accurate setting (the reference:
 //! exact fidelity at the scene's time-step safety factor and particle count; the `safety-half`
-//! row shows what a smaller step changes, and the `seed-2` row — the same setting as
-//! `table-r1` with the next seed — the pack-to-pack scatter that any change below it is lost
-//! in):
+//! row shows what a smaller step changes, and the `seed-2` and `seed-3` rows — the same
+//! setting as `table-r1` with the next two seeds — the pack-to-pack scatter that any change
+//! below it is lost in; `"scatter"` in the JSON is the larger of their changes, per output):
 //!
 //! * `bulk_modulus`, `shear_modulus` — the relaxed moduli of every probe stage (largest
 //!   relative change over the probes);
@@ -16,7 +16,7 @@
 //! Each setting's scene is written to `DIR/runs/NAME.toml` and run into `DIR/runs/NAME/` (its
 //! own summary, trajectory, figures), so every row can be reproduced with `cemdem run`.
 //! Outputs: `DIR/tradeoff.json` (`{"reference": {...}, "rows": [{"setting": {...}, "seconds",
-//! "outputs", "errors"}...]}`), `DIR/tradeoff.md`, and the Pareto plot `DIR/tradeoff.png`
+//! "outputs", "errors"}...], "scatter": {...}}`), `DIR/tradeoff.md`, and the Pareto plot `DIR/tradeoff.png`
 //! (wall time against the largest error of each setting). Runs are sequential, each with all
 //! the threads, so their times compare.
 
@@ -180,9 +180,13 @@ pub fn run(a: TradeoffArgs) -> anyhow::Result<()> {
             settings.push(base(name, table, 1, safety, n / f));
         }
     }
-    let mut next_seed = base("seed-2", table, 1, safety, n);
-    next_seed.seed = seed.wrapping_add(1);
-    settings.push(next_seed);
+    // the pack-to-pack scatter: the default setting on the next two seeds (one seed alone
+    // can land close to the reference by chance; small packs scatter by several percent)
+    for k in 1..=SCATTER_SEEDS {
+        let mut other = base(&format!("seed-{}", k + 1), table, 1, safety, n);
+        other.seed = seed.wrapping_add(k);
+        settings.push(other);
+    }
     if !a.quiet {
         eprintln!(
             "tradeoff: {} settings of {} ({n} particles), one after the other with {threads} thread(s), into {}",
@@ -241,12 +245,14 @@ pub fn run(a: TradeoffArgs) -> anyhow::Result<()> {
         rows.push(json!({"setting": s.json(), "seconds": seconds, "outputs": out, "errors": errors}));
     }
     let reference_row = rows[0].clone();
+    let scatter = scatter(&rows);
     let doc = json!({
         "cemdem_version": env!("CARGO_PKG_VERSION"),
         "scene": loaded.name,
         "threads": threads,
         "reference": reference_row,
         "rows": rows,
+        "scatter": scatter,
         "error_definition": "largest relative change from the reference over the probes (moduli), at the highest curve pressure (porosity), of the 1%-crushed onset pressure",
     });
     crate::output::atomic::write_json(&a.out.join("tradeoff.json"), &doc)?;
@@ -260,11 +266,32 @@ pub fn run(a: TradeoffArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// How many other seeds measure the pack-to-pack scatter.
+const SCATTER_SEEDS: u64 = 2;
+
+/// The pack-to-pack scatter: per output, the largest change of the rows that differ from the
+/// default setting by their seed only (`seed-*`), `null` where none finished.
+fn scatter(rows: &[Value]) -> Value {
+    let seeds: Vec<&Value> = rows
+        .iter()
+        .filter(|r| r["setting"]["name"].as_str().is_some_and(|n| n.starts_with("seed-")) && r.get("errors").is_some())
+        .collect();
+    let keys = ["bulk_modulus", "shear_modulus", "porosity_at_max_pressure", "crushing_onset_pressure"];
+    Value::Object(
+        keys.iter()
+            .filter_map(|k| {
+                let largest = seeds.iter().filter_map(|r| r["errors"][*k].as_f64()).reduce(f64::max)?;
+                Some((k.to_string(), json!(largest)))
+            })
+            .collect(),
+    )
+}
+
 fn markdown(doc: &Value) -> String {
     let rows = doc["rows"].as_array().cloned().unwrap_or_default();
     let ref_seconds = rows.first().and_then(|r| r["seconds"].as_f64()).unwrap_or(f64::NAN);
     let mut s = format!(
-        "# Speed/accuracy trade of {}\n\nRelative change of each output from the reference (exact fidelity at the scene's time-step safety factor); time relative to the reference's ({:.1} s, {} thread(s)). `seed-2` is `table-r1` on the next seed: the pack-to-pack scatter.\n\n| setting | fidelity | safety | particles | seed | time | K | G | porosity | onset |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "# Speed/accuracy trade of {}\n\nRelative change of each output from the reference (exact fidelity at the scene's time-step safety factor); time relative to the reference's ({:.1} s, {} thread(s)). `seed-2` and `seed-3` are `table-r1` on the next two seeds: the pack-to-pack scatter (last line), below which a setting's change is not resolved by one run.\n\n| setting | fidelity | safety | particles | seed | time | K | G | porosity | onset |\n|---|---|---|---|---|---|---|---|---|---|\n",
         doc["scene"].as_str().unwrap_or(""),
         ref_seconds,
         doc["threads"]
@@ -300,6 +327,14 @@ fn markdown(doc: &Value) -> String {
             e(r, "crushing_onset_pressure"),
         );
     }
+    let sc = |k: &str| doc["scatter"][k].as_f64().map(|x| format!("{x:.2e}")).unwrap_or("–".into());
+    s += &format!(
+        "| **pack-to-pack scatter** (largest of the seed rows) | | | | | | {} | {} | {} | {} |\n",
+        sc("bulk_modulus"),
+        sc("shear_modulus"),
+        sc("porosity_at_max_pressure"),
+        sc("crushing_onset_pressure"),
+    );
     s
 }
 

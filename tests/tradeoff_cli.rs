@@ -59,7 +59,9 @@ fn a_scene_tradeoff_writes_every_setting_with_its_time_and_errors() {
     let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("tradeoff.json")).unwrap()).unwrap();
     let rows = doc["rows"].as_array().unwrap();
     let names: Vec<&str> = rows.iter().map(|r| r["setting"]["name"].as_str().unwrap()).collect();
-    for want in ["reference", "table-r1", "table-r2", "fit", "punch", "safety-half", "particles-half", "seed-2"] {
+    for want in
+        ["reference", "table-r1", "table-r2", "fit", "punch", "safety-half", "particles-half", "seed-2", "seed-3"]
+    {
         assert!(names.contains(&want), "{want} missing from {names:?}");
     }
     assert_eq!(doc["reference"]["setting"]["fidelity"], "exact");
@@ -70,6 +72,15 @@ fn a_scene_tradeoff_writes_every_setting_with_its_time_and_errors() {
         assert!(r["seconds"].as_f64().unwrap() > 0.0);
         let e = r["errors"]["bulk_modulus"].as_f64().unwrap();
         assert!(e.is_finite() && e >= 0.0);
+    }
+    // the scatter is the larger change of the two seed rows, per output
+    let seed_rows: Vec<_> =
+        rows.iter().filter(|r| r["setting"]["name"].as_str().unwrap().starts_with("seed-")).collect();
+    assert_eq!(seed_rows.len(), 2);
+    assert_ne!(seed_rows[0]["setting"]["seed"], seed_rows[1]["setting"]["seed"]);
+    for k in ["bulk_modulus", "porosity_at_max_pressure"] {
+        let largest = seed_rows.iter().map(|r| r["errors"][k].as_f64().unwrap()).fold(0.0, f64::max);
+        assert_eq!(doc["scatter"][k].as_f64(), Some(largest), "{k}");
     }
     // the punch bound neglects the cement's compliance: stiffer than exact by far
     let punch = rows.iter().find(|r| r["setting"]["name"] == "punch").unwrap();
