@@ -16,8 +16,8 @@
 //! Each setting's scene is written to `DIR/runs/NAME.toml` and run into `DIR/runs/NAME/` (its
 //! own summary, trajectory, figures), so every row can be reproduced with `cemdem run`.
 //! Outputs: `DIR/tradeoff.json` (`{"reference": {...}, "rows": [{"setting": {...}, "seconds",
-//! "outputs", "errors"}...], "scatter": {...}}`), `DIR/tradeoff.md`, and the Pareto plot `DIR/tradeoff.png`
-//! (wall time against the largest error of each setting). Runs are sequential, each with all
+//! "outputs", "errors"}...], "scatter": {...}}`), `DIR/tradeoff.md`, and the Pareto plot
+//! `DIR/tradeoff.png` (wall time against the largest error of each setting). Runs are sequential, each with all
 //! the threads, so their times compare.
 
 use crate::compare_cmd::onset_pressure;
@@ -233,11 +233,10 @@ pub fn run(a: TradeoffArgs) -> anyhow::Result<()> {
         let summary: Value = serde_json::from_slice(&std::fs::read(dir.join("summary.json"))?)?;
         let out = outputs(&summary);
         let r = reference.get_or_insert_with(|| out.clone()).clone();
-        let errors: serde_json::Map<String, Value> =
-            ["bulk_modulus", "shear_modulus", "porosity_at_max_pressure", "crushing_onset_pressure"]
-                .iter()
-                .filter_map(|k| relative_error(&out[*k], &r[*k]).map(|e| (k.to_string(), json!(e))))
-                .collect();
+        let errors: serde_json::Map<String, Value> = OUTPUTS
+            .iter()
+            .filter_map(|k| relative_error(&out[*k], &r[*k]).map(|e| (k.to_string(), json!(e))))
+            .collect();
         if !a.quiet {
             let worst = errors.values().filter_map(|v| v.as_f64()).fold(0.0, f64::max);
             eprintln!("  {:18} {:8.1} s   largest change {:.2e}", s.name, seconds, worst);
@@ -266,6 +265,9 @@ pub fn run(a: TradeoffArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The key outputs whose changes the study reports.
+const OUTPUTS: [&str; 4] = ["bulk_modulus", "shear_modulus", "porosity_at_max_pressure", "crushing_onset_pressure"];
+
 /// How many other seeds measure the pack-to-pack scatter.
 const SCATTER_SEEDS: u64 = 2;
 
@@ -276,9 +278,9 @@ fn scatter(rows: &[Value]) -> Value {
         .iter()
         .filter(|r| r["setting"]["name"].as_str().is_some_and(|n| n.starts_with("seed-")) && r.get("errors").is_some())
         .collect();
-    let keys = ["bulk_modulus", "shear_modulus", "porosity_at_max_pressure", "crushing_onset_pressure"];
     Value::Object(
-        keys.iter()
+        OUTPUTS
+            .iter()
             .filter_map(|k| {
                 let largest = seeds.iter().filter_map(|r| r["errors"][*k].as_f64()).reduce(f64::max)?;
                 Some((k.to_string(), json!(largest)))
