@@ -55,11 +55,13 @@ pub struct PairLoop<'a> {
     pub bonds: BondView<'a>,
 }
 
-/// What the pair loop reads of the bonds: the bond of each pair slot ([`NO_BOND`] for none)
-/// and the bonds' constant data, indexed by bond.
+/// What the pair loop reads of the bonds: the pairs without a bond (for the Hertz–Mindlin
+/// scan) and the bonds' constant data, indexed by bond.
 #[derive(Clone, Copy, Default)]
 pub struct BondView<'a> {
-    pub of_pair: &'a [u32],
+    /// the pair slots without a bond, per particle ([`UnbondedPairs`]' `first` and `slots`)
+    pub unbonded_first: &'a [u32],
+    pub unbonded_slots: &'a [u32],
     /// each bond's pair slot, and whether it is still in it (bonds are in slot order)
     pub slot: &'a [u32],
     /// each bond's grains and periodic image, the slot's at the last rebuild, in bond order
@@ -101,6 +103,35 @@ impl BondPair {
                 BondPair { owner: owner[k], partner: partner[k], image: image[k] }
             })
             .collect()
+    }
+}
+
+/// The pair slots without a bond, particle by particle (CSR: particle `i`'s are
+/// `slots[first[i]..first[i + 1]]`, in slot order): the pairs the Hertz–Mindlin scan of a
+/// cemented pack visits, so that it tests no pair for a bond (a test whose outcome varies
+/// from pair to pair and which the branch predictor misses). Derived from the neighbour list
+/// and its bonds, like the per-pair damping: rebuilt at every neighbour build and whenever a
+/// bond leaves its slot.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct UnbondedPairs {
+    pub first: Vec<u32>,
+    pub slots: Vec<u32>,
+}
+
+impl UnbondedPairs {
+    /// The slots of the list (`first`, CSR over the particles) whose `bond` is [`NO_BOND`];
+    /// none without bonds (`bond` empty).
+    pub fn of(first: &[u32], bond: &[u32]) -> Self {
+        if bond.is_empty() {
+            return Self::default();
+        }
+        let mut u = UnbondedPairs { first: Vec::with_capacity(first.len()), slots: Vec::with_capacity(bond.len()) };
+        u.first.push(0);
+        for w in first.windows(2) {
+            u.slots.extend((w[0]..w[1]).filter(|&k| bond[k as usize] == NO_BOND));
+            u.first.push(u.slots.len() as u32);
+        }
+        u
     }
 }
 
@@ -369,16 +400,24 @@ impl PairLoop<'_> {
         }
         let mut batch = Batch::take();
         let Checked { position, velocity, spin, radius, partner, image, damping, .. } = self.checked();
-        let bond_of_pair = if BONDS { &self.bonds.of_pair[..partner.len()] } else { &[][..] };
+        // with bonds, the scan visits the unbonded pairs only (the bonded ones: the bond loop
+        // below), in slot order
+        let (unbonded_first, unbonded_slots) = (self.bonds.unbonded_first, self.bonds.unbonded_slots);
+        if BONDS {
+            assert_eq!(unbonded_first.len(), self.first.len(), "the unbonded pairs follow the list");
+        }
         // the particle whose own pairs are being summed, and its sums
         let mut sums = OwnerSums::NONE;
         for i in particles {
             let (x_i, v_i, w_i, r_i) = (position[i], velocity[i], spin[i], radius[i]);
-            for k in self.first[i] as usize..self.first[i + 1] as usize {
+            let pairs = if BONDS {
+                unbonded_first[i] as usize..unbonded_first[i + 1] as usize
+            } else {
+                self.first[i] as usize..self.first[i + 1] as usize
+            };
+            for m in pairs {
+                let k = if BONDS { unbonded_slots[m] as usize } else { m };
                 let j = partner[k] as usize;
-                if BONDS && bond_of_pair[k] != NO_BOND {
-                    continue; // a bonded pair: the bond loop below
-                }
                 let d = x_i - position[j] - self.shifts.of(image[k]);
                 let r_j = radius[j];
                 let radius_sum = r_i + r_j;
@@ -987,6 +1026,19 @@ mod tests {
             batch.state.set(n, &state);
         }
         (batch, c)
+    }
+
+    /// The unbonded pairs are every slot without a bond, particle by particle, in slot order;
+    /// none without bonds.
+    #[test]
+    fn unbonded_pairs_are_the_slots_without_a_bond_in_order() {
+        // three particles with 3, 0 and 2 pairs; slots 1 and 4 bonded
+        let first = [0, 3, 3, 5];
+        let bond = [NO_BOND, 7, NO_BOND, NO_BOND, 2];
+        let u = UnbondedPairs::of(&first, &bond);
+        assert_eq!(u.first, vec![0, 2, 2, 3]);
+        assert_eq!(u.slots, vec![0, 2, 3]);
+        assert_eq!(UnbondedPairs::of(&first, &[]), UnbondedPairs::default());
     }
 
     /// The engine's batched law (vectorised, with the intact-only and small-spin variants)

@@ -9,7 +9,7 @@ use crate::contact::HertzMindlin;
 use crate::measures::{mat_to_array, StateMeasures};
 use crate::neighbor::NeighborList;
 use crate::pack::Pack;
-use crate::pair_loop::{BondPair, BondView, PairLoop, PairRecord, SharedForces, YieldEvent};
+use crate::pair_loop::{BondPair, BondView, PairLoop, PairRecord, SharedForces, UnbondedPairs, YieldEvent};
 use crate::pair_state::CarriedHistory;
 use crate::particles::{NewGrain, Particles};
 use crate::schedule::BlockSchedule;
@@ -97,6 +97,10 @@ pub struct Simulation {
     /// bond loop streams them in bond order)
     #[serde(skip)]
     bond_pairs: Vec<BondPair>,
+    /// the pair slots without a bond, refreshed at every neighbour build and when bonds break
+    /// (the Hertz–Mindlin scan of a cemented pack visits these)
+    #[serde(skip)]
+    unbonded_pairs: UnbondedPairs,
     /// rigid walls (container scenes); none in periodic compaction
     #[serde(skip)]
     pub walls: Vec<crate::walls::Wall>,
@@ -161,6 +165,7 @@ impl Simulation {
             raw_net_force: 0.0,
             pair_damping: Vec::new(),
             bond_pairs: Vec::new(),
+            unbonded_pairs: UnbondedPairs::default(),
             walls: Vec::new(),
             bonds: Bonds::default(),
             fines_volume: 0.0,
@@ -225,6 +230,7 @@ impl Simulation {
             })
             .collect();
         self.bond_pairs = BondPair::of_slots(&self.bonds.slot, &nl.owner, &nl.partner, &nl.image);
+        self.unbonded_pairs = UnbondedPairs::of(&nl.first, &nl.bond);
     }
 
     /// After deserialising a checkpoint: rebuild what is derived from the stored state (the
@@ -625,7 +631,8 @@ impl Simulation {
             update_history,
             rolling_friction: self.options.rolling_friction,
             bonds: BondView {
-                of_pair: &nl.bond,
+                unbonded_first: &self.unbonded_pairs.first,
+                unbonded_slots: &self.unbonded_pairs.slots,
                 slot: &bonds.slot,
                 pairs: &self.bond_pairs,
                 alive: &bonds.alive,
@@ -661,7 +668,7 @@ impl Simulation {
             // in block order within the phase, phases in order: independent of the threads
             yielded.extend(events.into_iter().flatten());
         }
-        if BONDS {
+        if BONDS && !yielded.is_empty() {
             // outcomes are applied after the force loop, in that deterministic order
             for e in yielded {
                 let cause =
@@ -674,6 +681,8 @@ impl Simulation {
                     cause,
                 );
             }
+            // a broken bond's pair is a Hertz–Mindlin contact from the next force call on
+            self.unbonded_pairs = UnbondedPairs::of(&self.neighbors.first, &self.neighbors.bond);
         }
     }
 
