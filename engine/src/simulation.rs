@@ -63,8 +63,8 @@ impl Default for Options {
 
 /// The whole state of a run. `Clone` is the in-memory snapshot (for probes); serde gives the
 /// checkpoint (everything but what is derived: the block schedule, the per-pair damping
-/// prefactors and the bonds' pairs, rebuilt by [`Simulation::restore_derived`]; walls are not
-/// checkpointed).
+/// prefactors, the bonds' pairs and the unbonded pairs, rebuilt by
+/// [`Simulation::restore_derived`]; walls are not checkpointed).
 #[derive(Clone, Serialize, Deserialize)]
 pub struct Simulation {
     pub particles: Particles,
@@ -214,8 +214,8 @@ impl Simulation {
         self.timers.neighbor_seconds += secs(t.elapsed());
     }
 
-    /// The schedule, per-pair constants and the bonds' pairs, which follow from the neighbour
-    /// list.
+    /// The schedule, per-pair constants, the bonds' pairs and the unbonded pairs, which follow
+    /// from the neighbour list.
     fn restore_derived_pair_data(&mut self) {
         self.schedule = BlockSchedule::new(self.particles.len(), &self.neighbors.first, &self.neighbors.partner);
         let (p, nl, law) = (&self.particles, &self.neighbors, &self.law);
@@ -234,8 +234,8 @@ impl Simulation {
     }
 
     /// After deserialising a checkpoint: rebuild what is derived from the stored state (the
-    /// block schedule, per-pair damping and the bonds' pairs), exactly as the run that wrote it
-    /// had them.
+    /// block schedule, per-pair damping, the bonds' pairs and the unbonded pairs), exactly as
+    /// the run that wrote it had them.
     pub fn restore_derived(&mut self) {
         self.restore_derived_pair_data();
     }
