@@ -293,6 +293,26 @@ impl<'a> Fields<'a> {
         })
     }
 
+    /// A required key reported missing while the table holds a misspelling of it: the
+    /// misspelt key is the error to show (it explains the missing one). Any other error as is.
+    fn misspelt_instead_of_missing(&self, kind: &str, e: SceneError) -> SceneError {
+        let SceneError::Key { key, message } = &e else { return e };
+        let Some(missing) = key.strip_prefix(&format!("stage[{}].", self.index)) else { return e };
+        if !message.starts_with("missing") {
+            return e;
+        }
+        let unread = self.table.keys().filter(|k| *k != "kind" && !self.used.contains(&k.as_str()));
+        for k in unread {
+            if closest(k, &[missing]).is_some() {
+                return key_error(
+                    &self.key(k),
+                    format!("unknown key for kind = \"{kind}\" (did you mean {missing}? {key} is {message})"),
+                );
+            }
+        }
+        e
+    }
+
     /// Every key of the table must have been read.
     fn finish(self, kind: &str) -> Result<(), SceneError> {
         for k in self.table.keys() {
@@ -300,14 +320,23 @@ impl<'a> Fields<'a> {
                 let mut valid: Vec<&str> = self.used.clone();
                 valid.sort_unstable();
                 valid.dedup();
+                let hint = match closest(k, &valid) {
+                    Some(v) => format!(" (did you mean {v}?)"),
+                    None => String::new(),
+                };
                 return Err(key_error(
                     &self.key(k),
-                    format!("unknown key for kind = \"{kind}\"; valid keys: {}", valid.join(", ")),
+                    format!("unknown key for kind = \"{kind}\"{hint}; valid keys: {}", valid.join(", ")),
                 ));
             }
         }
         Ok(())
     }
+}
+
+/// The valid key a misspelt one most likely meant: within two edits, the nearest.
+fn closest<'v>(key: &str, valid: &[&'v str]) -> Option<&'v str> {
+    valid.iter().map(|v| (strsim::damerau_levenshtein(key, v), *v)).filter(|(d, _)| *d <= 2).min().map(|(_, v)| v)
 }
 
 fn quoted(v: &[&str]) -> String {
@@ -323,7 +352,17 @@ fn parse_stage(index: usize, table: &toml::Table) -> Result<Stage, SceneError> {
             return Err(key_error(&f.key("kind"), format!("{v} is not a stage kind; valid kinds: {}", quoted(&KINDS))))
         }
     };
-    let stage = match kind.as_str() {
+    let stage = match parse_kind(&kind, &mut f) {
+        Ok(stage) => stage,
+        Err(e) => return Err(f.misspelt_instead_of_missing(&kind, e)),
+    };
+    f.finish(&kind)?;
+    Ok(stage)
+}
+
+/// The stage of a known kind from its table's keys.
+fn parse_kind(kind: &str, f: &mut Fields) -> Result<Stage, SceneError> {
+    Ok(match kind {
         "compact" => {
             let pressure = f.positive("pressure", Dimension::Pressure)?;
             let stress = f.triple("stress", Dimension::Pressure)?;
@@ -393,8 +432,8 @@ fn parse_stage(index: usize, table: &toml::Table) -> Result<Stage, SceneError> {
             }
             Stage::Checkpoint(CheckpointStage { file })
         }
-        "cement" => Stage::Cement(parse_cement(&mut f)?),
-        "probe" => Stage::Probe(parse_probe(&mut f)?),
+        "cement" => Stage::Cement(parse_cement(f)?),
+        "probe" => Stage::Probe(parse_probe(f)?),
         "snapshot" | "restore" => {
             let name = f.word("name", &[])?.unwrap_or_else(|| "snapshot".into());
             if name.is_empty() {
@@ -407,9 +446,7 @@ fn parse_stage(index: usize, table: &toml::Table) -> Result<Stage, SceneError> {
             }
         }
         _ => unreachable!("checked above"),
-    };
-    f.finish(&kind)?;
-    Ok(stage)
+    })
 }
 
 fn parse_probe(f: &mut Fields) -> Result<ProbeStage, SceneError> {
@@ -549,7 +586,16 @@ fn parse_cement(f: &mut Fields) -> Result<CementStage, SceneError> {
         match v {
             Some(x) if x > 0.0 => Ok(x),
             Some(x) => Err(range(&sub(k), x, "finite, > 0")),
-            None => Err(key_error(&sub(k), format!("missing: criterion = \"{criterion}\" needs it"))),
+            None => {
+                let misspelt = s.table.keys().find(|t| !s.used.contains(&t.as_str()) && closest(t, &[k]).is_some());
+                Err(match misspelt {
+                    Some(t) => key_error(
+                        &sub(t),
+                        format!("unknown key for criterion = \"{criterion}\" (did you mean {k}? it is missing)"),
+                    ),
+                    None => key_error(&sub(k), format!("missing: criterion = \"{criterion}\" needs it")),
+                })
+            }
         }
     };
     let strength = match criterion.as_str() {
@@ -581,7 +627,11 @@ fn parse_cement(f: &mut Fields) -> Result<CementStage, SceneError> {
     }
     for k in s.table.keys() {
         if !s.used.contains(&k.as_str()) {
-            return Err(key_error(&sub(k), format!("unknown key for criterion = \"{criterion}\"")));
+            let hint = match closest(k, &s.used) {
+                Some(v) => format!(" (did you mean {v}?)"),
+                None => String::new(),
+            };
+            return Err(key_error(&sub(k), format!("unknown key for criterion = \"{criterion}\"{hint}")));
         }
     }
     let strength_source = f.word("strength_source", &[])?.unwrap_or_default();
@@ -742,6 +792,34 @@ file = "after.ckpt"
         assert!(e.contains("stage[1].kind") && e.contains("compact stage before"), "{e}");
         let e = err("[[stage]]\npressure = 1e6\n");
         assert!(e.contains("stage[1].kind") && e.contains("missing"), "{e}");
+    }
+
+    #[test]
+    fn a_misspelt_key_is_named_with_the_key_it_meant() {
+        let one = "[[stage]]\nkind = \"compact\"\npressure = 1e6\n";
+        // a misspelt required key: the misspelling is the error, not the missing key
+        let e = err(&format!("{one}[[stage]]\nkind = \"compact\"\npresure = 1e6\n"));
+        assert!(e.contains("stage[2].presure") && e.contains("did you mean pressure?"), "{e}");
+        // a misspelt optional key: the hint names the valid key
+        let e = err(&format!("{one}[[stage]]\nkind = \"compact\"\npressure = 1e6\nfricton = 0.1\n"));
+        assert!(e.contains("stage[2].fricton") && e.contains("did you mean friction?"), "{e}");
+        // no valid key within two edits: no hint
+        let e = err(&format!("{one}[[stage]]\nkind = \"compact\"\npressure = 1e6\ncolour = 1\n"));
+        assert!(e.contains("stage[2].colour") && !e.contains("did you mean"), "{e}");
+        // a missing key and an unrelated unknown one: the missing key is the error
+        let e = err(&format!("{one}[[stage]]\nkind = \"compact\"\ncolour = 1\n"));
+        assert!(e.contains("stage[2].pressure") && e.contains("missing"), "{e}");
+        // inside a cement stage's strength table
+        let cement = |strength: &str| {
+            format!("{one}[[stage]]\nkind = \"cement\"\nbulk_modulus = 6.8e9\nshear_modulus = 2e9\nvolume_fraction = 0.1\nstrength = {{ criterion = \"parallel_bond\", {strength} }}\n")
+        };
+        let e = err(&cement("tensile_strength = 6e7, shear_strenght = 3.5e7"));
+        assert!(e.contains("stage[2].strength.shear_strenght") && e.contains("did you mean shear_strength?"), "{e}");
+        let e = err(&cement("tensile_strength = 6e7, shear_strength = 3.5e7, tensile_strenth = 1"));
+        assert!(e.contains("stage[2].strength.tensile_strenth") && e.contains("did you mean tensile_strength?"), "{e}");
+        let e = err(&cement("tensile_strength = 6e7"));
+        assert!(e.contains("stage[2].strength.shear_strength") && e.contains("missing"), "{e}");
+        assert!(parse(&cement("tensile_strength = 6e7, shear_strength = 3.5e7")).is_ok());
     }
 
     #[test]
