@@ -141,3 +141,69 @@ fn extreme_runs_complete_or_stop_with_a_diagnosis() {
         }
     }
 }
+
+/// Grains ten times weaker than glass crush into fragments whose fines (the 52.8% of each
+/// broken grain that no fragment keeps: solid, no load, no room) soon exceed the pore space
+/// the grains leave. Past that point the porosity counting them as solid would be negative:
+/// the run stops there (exit 1, cause `crushing`), naming the settings to change, and every
+/// porosity it reports is positive. (Without the check this scene ran to 100 MPa and reported
+/// a porosity of −0.85.)
+#[test]
+fn grains_too_weak_stop_when_their_fines_fill_the_pores() {
+    let dir = tmpdir("weak-grains");
+    let text = format!(
+        r#"
+[scene]
+name = "weak-grains"
+seed = 1
+{GLASS}
+[pack]
+particles = 100
+radius_min = 1.0e-4
+radius_max = 1.5e-4
+initial_fraction = 0.35
+[damping]
+local = 0.7
+[loading]
+unbalanced_force = 0.01
+[crushing]
+weibull_modulus = 5.0
+characteristic_strength = "0.254 GPa"
+reference_diameter = "0.25 mm"
+min_radius = "0.05 mm"
+[[stage]]
+kind = "compact"
+pressure = "1 MPa"
+[[stage]]
+kind = "compact"
+pressure = "20 MPa"
+[[stage]]
+kind = "compact"
+pressure = "100 MPa"
+"#
+    );
+    let scene = dir.join("weak.toml");
+    std::fs::write(&scene, text).unwrap();
+    let out = dir.join("out");
+    let o = std::process::Command::new("timeout")
+        .arg("300")
+        .arg(cemdem().get_program())
+        .arg("run")
+        .arg(&scene)
+        .arg("--out")
+        .arg(&out)
+        .args(["--threads", "2", "--quiet"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("fines") && err.contains("crushing.characteristic_strength"), "{err}");
+    assert!(!out.join("summary.json").exists());
+    let doc: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("partial_summary.json")).unwrap()).unwrap();
+    finite_numbers(&doc, "weak-grains");
+    assert_eq!(doc["stopped"]["cause"], "crushing", "{}", doc["stopped"]);
+    for point in doc["curve"].as_array().unwrap() {
+        assert!(point["porosity"].as_f64().unwrap() > 0.0, "{point}");
+    }
+}

@@ -177,6 +177,11 @@ impl Particles {
         self.id.iter().copied().max().unwrap_or(0)
     }
 
+    /// The grains' volume, Σ 4πR³/3 (m³; overlaps counted twice, as porosity counts them).
+    pub fn solid_volume(&self) -> f64 {
+        self.radius.iter().map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3)).sum()
+    }
+
     /// Bytes held by the per-particle arrays.
     pub fn bytes(&self) -> usize {
         use std::mem::size_of;

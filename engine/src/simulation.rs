@@ -838,7 +838,7 @@ impl Simulation {
         let (contacts, counts) = self.contact_counts();
         let n0 = counts.iter().filter(|c| **c == 0).count();
         let n1 = counts.iter().filter(|c| **c == 1).count();
-        let solid: f64 = p.radius.iter().map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3)).sum();
+        let solid = p.solid_volume();
         let volume = self.cell.volume();
         let mut ke_t = 0.0;
         let mut ke_r = 0.0;
@@ -985,6 +985,29 @@ impl Simulation {
 }
 
 impl Simulation {
+    /// The fines of crushed grains ([`fines_volume`](Self::fines_volume): solid volume that
+    /// carries no load and takes no room, [`crate::crushing`]) must fit in the pore space the
+    /// grains leave. Once they fill it, the porosity counting them as solid is ≤ 0 and the
+    /// model no longer describes the pack: an error naming the settings to change.
+    pub fn check_fines(&self) -> Result<(), String> {
+        if self.fines_volume == 0.0 {
+            return Ok(());
+        }
+        let (cell, grains) = (self.cell.volume(), self.particles.solid_volume());
+        let pore = cell - grains;
+        if self.fines_volume < pore {
+            return Ok(());
+        }
+        Err(format!(
+            "at step {}: the fines of the crushed grains ({:.3e} m³, {:.0}% of the solid volume) no longer fit in the pore space between the grains ({:.3e} m³): counted as solid, they would make the porosity {:.2e}. The model keeps the fines as solid that carries no load and takes no room, so it does not hold past this point; the grains are too weak for this pressure (raise crushing.characteristic_strength or crushing.min_radius, or lower the target pressure)",
+            self.step_count,
+            self.fines_volume,
+            100.0 * self.fines_volume / (self.fines_volume + grains),
+            pore,
+            1.0 - (grains + self.fines_volume) / cell,
+        ))
+    }
+
     /// The periodic cell must be at least twice the pair cutoff `2R_max + skin` across each
     /// pair of faces: the pair list keeps one (the minimum) image per pair, so in a narrower
     /// cell a grain could touch two images of one neighbour (or its own image), and the
@@ -998,7 +1021,7 @@ impl Simulation {
         }
         // grains needed for the cell to stay `needed` wide when compacted to a dense packing
         // (the width scales as the cube root of the volume)
-        let solids: f64 = self.particles.radius.iter().map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3)).sum();
+        let solids = self.particles.solid_volume();
         let dense_width = width * (solids / self.cell.volume() / DENSE_SOLID_FRACTION).cbrt().min(1.0);
         let grains = (self.particles.len() as f64 * (needed / dense_width).powi(3)).ceil();
         Err(format!(

@@ -129,6 +129,10 @@ pub enum RunError {
     Pack(#[from] engine::pack::PackError),
     #[error("unstable run: {0}")]
     Unstable(String),
+    /// the fines of crushed grains no longer fit in the pore space
+    /// ([`engine::simulation::Simulation::check_fines`])
+    #[error("crushing beyond the model: {0}")]
+    Crushing(String),
     /// compaction narrowed the periodic cell below twice the pair cutoff
     #[error("pack too small for its periodic cell: {0}")]
     PackTooSmall(String),
@@ -605,6 +609,7 @@ impl RunError {
             RunError::Pack(_) => "pack",
             RunError::Unstable(_) => "unstable",
             RunError::PackTooSmall(_) => "pack_too_small",
+            RunError::Crushing(_) => "crushing",
             RunError::NotEquilibrated { .. } => "not_equilibrated",
             RunError::Checkpoint { .. } => "checkpoint",
             RunError::Table(_) => "table",
@@ -1242,6 +1247,7 @@ fn run_stage_to_equilibrium(
         }
         sim.check_cell_width().map_err(|e| RunError::PackTooSmall(format!("at step {}: {e}", sim.step_count)))?;
         sim.check_dynamics().map_err(RunError::Unstable)?;
+        sim.check_fines().map_err(RunError::Crushing)?;
         let sim = &mut state.sim;
         let progress = state.progress.as_ref().expect("set above");
         let stress = rows(&sim.contact_stress());
@@ -1327,6 +1333,7 @@ fn crush_check(state: &mut RunState, ctx: &Context, observer: &mut dyn Observer)
     }
     state.crush_energy.push(CrushEnergy { step: sim.step_count, grains: events.len(), before, after });
     state.crush_events.extend(events);
+    sim.check_fines().map_err(RunError::Crushing)?;
     if let Some(p) = state.progress.as_mut() {
         p.last_crush_step = Some(sim.step_count);
     }
