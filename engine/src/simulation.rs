@@ -934,10 +934,16 @@ impl Simulation {
     /// A sound cell shape, and no non-finite position or velocity, runaway motion or excessive
     /// overlap: the run has not gone unstable.
     pub fn check_dynamics(&self) -> Result<(), String> {
-        self.cell
-            .validate()
-            .map_err(|e| format!("at step {}: {e} (a shear stage strained the cell too far)", self.step_count))?;
         let p = &self.particles;
+        self.cell.validate().map_err(|e| {
+            let (r_min, r_max) = p.radius.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), r| (lo.min(*r), hi.max(*r)));
+            format!(
+                "at step {}: {e} — a shear stage strained the cell too far, or the stress servo tilted it chasing a shear stress the pack cannot hold: too few grains across the cell ({} grains), or sizes too unequal (largest/smallest radius {:.1}; a unit slip in pack.radius_max?)",
+                self.step_count,
+                p.len(),
+                r_max / r_min
+            )
+        })?;
         if let Some(i) = (0..p.len()).find(|&i| !(p.position[i].is_finite() && p.velocity[i].is_finite())) {
             return Err(format!(
                 "particle {} has a non-finite position or velocity at step {} (t = {:e} s): the time step {:e} s is too large for the contact stiffness, or the loading too fast",

@@ -154,6 +154,11 @@ pub struct Material {
 const PLAUSIBLE_MODULUS: (f64, f64) = (1e8, 1e13);
 const PLAUSIBLE_DENSITY: (f64, f64) = (100.0, 3e4);
 
+/// Largest `radius_max / radius_min` of a random pack: sand and bead packs span a few times;
+/// past a hundred the smallest grain's time step and the largest grain's neighbour cells make
+/// a run impractical (and the value is more likely a unit slip).
+const MAX_SIZE_RATIO: f64 = 100.0;
+
 /// A value out of its plausible range, with the likely unit slip.
 fn implausible(key: &str, value: f64, unit: &str, range: (f64, f64), scale: f64, scaled_unit: &str) -> SceneError {
     let hint = if value * scale >= range.0 && value * scale <= range.1 {
@@ -485,6 +490,17 @@ impl Scene {
             if !(r.radius_max.is_finite() && r.radius_max >= r.radius_min) {
                 return Err(range("pack.radius_max", r.radius_max, "finite, ≥ radius_min"));
             }
+            if r.radius_max > MAX_SIZE_RATIO * r.radius_min {
+                return Err(range(
+                    "pack.radius_max",
+                    r.radius_max,
+                    &format!(
+                        "≤ {MAX_SIZE_RATIO} × radius_min = {:e} m (here {:.0}×: the time step follows the smallest grain and the neighbour cells the largest, so a pack this polydisperse cannot be run; a unit slip? lengths are m: 0.15 mm is 1.5e-4 or \"0.15 mm\")",
+                        MAX_SIZE_RATIO * r.radius_min,
+                        r.radius_max / r.radius_min
+                    ),
+                ));
+            }
             if !(r.fraction > 0.0 && r.fraction <= 0.4) {
                 return Err(range("pack.initial_fraction", r.fraction, "0 < fraction ≤ 0.4"));
             }
@@ -569,6 +585,18 @@ mod tests {
         let bad = SHIPPED.replace("density = 2500.0", "density = -1.0");
         let e = Scene::from_toml(&bad, "t").unwrap_err().to_string();
         assert!(e.contains("material.density") && e.contains("> 0"), "{e}");
+    }
+
+    #[test]
+    fn a_pack_spanning_more_than_a_hundredfold_in_radius_is_refused_as_a_likely_unit_slip() {
+        let radius_max = |v: &str| SHIPPED.replace("radius_max = 1.5e-4", &format!("radius_max = {v}"));
+        assert_ne!(radius_max("x"), SHIPPED, "the shipped scene's radius_max line changed");
+        // 0.15 m where 0.15 mm was meant: 1500 × radius_min
+        let e = Scene::from_toml(&radius_max("0.15"), "t").unwrap_err().to_string();
+        assert!(e.contains("pack.radius_max") && e.contains("1500×") && e.contains("unit slip"), "{e}");
+        // a hundredfold is accepted, and a tenfold of course
+        assert!(Scene::from_toml(&radius_max("1.0e-2"), "t").is_ok());
+        assert!(Scene::from_toml(&radius_max("1.0e-3"), "t").is_ok());
     }
 
     #[test]
