@@ -207,3 +207,38 @@ pressure = "100 MPa"
         assert!(point["porosity"].as_f64().unwrap() > 0.0, "{point}");
     }
 }
+
+/// Strong viscous damping lowers the stable time step: at the default `time.safety` (0.15 of
+/// the Rayleigh time) a 300-grain glass pack with restitution 0.1 blew up on its way to
+/// 100 MPa (bisected: stable only up to 0.089; README "Engine"). The step now carries the
+/// damping's factor (`engine::contact::damping::time_step_factor`), says so, and the runs
+/// complete, each stage at its target.
+#[test]
+fn strongly_damped_packs_run_stably_at_the_default_safety() {
+    let dir = tmpdir("low-restitution");
+    let shipped = std::fs::read_to_string(root().join("scenarios/hydrostatic-uncemented.toml")).unwrap();
+    for e in ["0.1", "0.001"] {
+        let text = shipped.replacen("restitution = 0.5 ", &format!("restitution = {e} "), 1);
+        assert_ne!(text, shipped, "the shipped scene's restitution line changed");
+        let scene = dir.join(format!("e{e}.toml"));
+        std::fs::write(&scene, text).unwrap();
+        let out = dir.join(format!("e{e}"));
+        let o = std::process::Command::new("timeout")
+            .arg("300")
+            .arg(cemdem().get_program())
+            .arg("run")
+            .arg(&scene)
+            .arg("--out")
+            .arg(&out)
+            .args(["--particles", "300", "--threads", "2"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "e = {e}: {err}");
+        assert!(err.contains("stable-step factor"), "e = {e}: {err}");
+        let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+        finite_numbers(&doc["curve"], &format!("e{e}.curve"));
+        let last = doc["curve"].as_array().unwrap().last().unwrap()["pressure"].as_f64().unwrap();
+        assert!((last / 100e6 - 1.0).abs() < 0.01, "e = {e}: ended at {last:e} Pa");
+    }
+}

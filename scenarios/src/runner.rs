@@ -522,9 +522,21 @@ pub fn effective_scene(scene: &Scene, overrides: Overrides) -> Result<Scene, Run
     Ok(scene)
 }
 
+/// The contact time step of a pack whose smallest grain has radius `r_min`: `time.safety` of
+/// the Rayleigh time, lowered for strong viscous damping
+/// ([`engine::contact::damping::time_step_factor`]: 1 from restitution 0.5 up), s.
+pub fn contact_time_step(scene: &Scene, r_min: f64) -> Result<f64, RunError> {
+    let (_, poisson, shear) = scene.elastic()?;
+    let m = &scene.material;
+    let rayleigh = Simulation::rayleigh_time(r_min, m.density, shear, poisson);
+    let factor = engine::contact::damping::time_step_factor(m.restitution);
+    // × 1.0 (restitution ≥ 0.5) is exact: those runs keep their step bit for bit
+    Ok(scene.time.safety * rayleigh * factor)
+}
+
 /// The starting state of `scene` (overrides applied): its pack at rest, no stage begun.
 pub fn initial_state(scene: &Scene) -> Result<RunState, RunError> {
-    let (young, poisson, shear) = scene.elastic()?;
+    let (young, poisson, _) = scene.elastic()?;
     let m = &scene.material;
     let pack = match scene.random_pack()? {
         Some(RandomPack { particles, radius_min, radius_max, fraction }) => {
@@ -539,7 +551,7 @@ pub fn initial_state(scene: &Scene) -> Result<RunState, RunError> {
     };
     let r_min = pack.radii.iter().cloned().fold(f64::INFINITY, f64::min);
     let law = HertzMindlin::new(young, poisson, m.restitution, m.friction);
-    let dt = scene.time.safety * Simulation::rayleigh_time(r_min, m.density, shear, poisson);
+    let dt = contact_time_step(scene, r_min)?;
     let mut sim = Simulation::new(&pack, m.density, law, dt, scene.time.skin * r_min);
     sim.options.local_damping = scene.damping.local;
     sim.options.rolling_friction = m.rolling_friction;
@@ -629,6 +641,13 @@ pub fn run_or_stop(
 ) -> Result<RunSummary, Box<Stopped>> {
     let scene = effective_scene(scene, overrides).map_err(Stopped::before_start)?;
     let mut state = initial_state(&scene).map_err(Stopped::before_start)?;
+    let factor = engine::contact::damping::time_step_factor(scene.material.restitution);
+    if factor < 1.0 {
+        observer.note(&format!(
+            "time step {:.3e} s: time.safety × the Rayleigh time × {factor:.3}, the stable-step factor of the strong viscous damping at material.restitution = {} (1 from 0.5 up; README \"Engine\")",
+            state.sim.dt, scene.material.restitution
+        ));
+    }
     drive(&scene, overrides, &mut state, options, observer)
 }
 
@@ -1337,9 +1356,8 @@ fn crush_check(state: &mut RunState, ctx: &Context, observer: &mut dyn Observer)
     if let Some(p) = state.progress.as_mut() {
         p.last_crush_step = Some(sim.step_count);
     }
-    let (_, poisson, shear) = scene.elastic()?;
     let r_min = sim.particles.radius.iter().copied().fold(f64::INFINITY, f64::min);
-    let dt = scene.time.safety * Simulation::rayleigh_time(r_min, scene.material.density, shear, poisson);
+    let dt = contact_time_step(scene, r_min)?;
     if dt < sim.dt {
         observer.note(&format!(
             "time step lowered from {:.3e} s to {dt:.3e} s for the smallest fragment (radius {r_min:.3e} m)",
