@@ -51,6 +51,23 @@ fn finite_numbers(v: &serde_json::Value, path: &str) {
     }
 }
 
+/// `cemdem run SCENE --out OUT --threads 2 ARGS…` under `timeout 300` (exit 124: it hung),
+/// with the repository's table cache.
+fn run_scene(scene: &std::path::Path, out: &std::path::Path, args: &[&str]) -> std::process::Output {
+    std::process::Command::new("timeout")
+        .arg("300")
+        .arg(cemdem().get_program())
+        .env("CEMDEM_TABLE_DIR", root().join("target/tables"))
+        .arg("run")
+        .arg(scene)
+        .arg("--out")
+        .arg(out)
+        .args(["--threads", "2"])
+        .args(args)
+        .output()
+        .unwrap()
+}
+
 #[test]
 fn extreme_runs_complete_or_stop_with_a_diagnosis() {
     let dir = tmpdir("extremes");
@@ -76,18 +93,7 @@ fn extreme_runs_complete_or_stop_with_a_diagnosis() {
         let scene = dir.join(format!("{name}.toml"));
         std::fs::write(&scene, text).unwrap();
         let out = dir.join(name);
-        let bin = cemdem().get_program().to_owned();
-        let o = std::process::Command::new("timeout")
-            .arg("300")
-            .arg(bin)
-            .env("CEMDEM_TABLE_DIR", root().join("target/tables"))
-            .arg("run")
-            .arg(&scene)
-            .arg("--out")
-            .arg(&out)
-            .args(["--threads", "2", "--quiet"])
-            .output()
-            .unwrap();
+        let o = run_scene(&scene, &out, &["--quiet"]);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_ne!(o.status.code(), Some(124), "{name}: hung");
         match expected {
@@ -185,16 +191,7 @@ pressure = "100 MPa"
     let scene = dir.join("weak.toml");
     std::fs::write(&scene, text).unwrap();
     let out = dir.join("out");
-    let o = std::process::Command::new("timeout")
-        .arg("300")
-        .arg(cemdem().get_program())
-        .arg("run")
-        .arg(&scene)
-        .arg("--out")
-        .arg(&out)
-        .args(["--threads", "2", "--quiet"])
-        .output()
-        .unwrap();
+    let o = run_scene(&scene, &out, &["--quiet"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("fines") && err.contains("crushing.characteristic_strength"), "{err}");
@@ -223,16 +220,7 @@ fn strongly_damped_packs_run_stably_at_the_default_safety() {
         let scene = dir.join(format!("e{e}.toml"));
         std::fs::write(&scene, text).unwrap();
         let out = dir.join(format!("e{e}"));
-        let o = std::process::Command::new("timeout")
-            .arg("300")
-            .arg(cemdem().get_program())
-            .arg("run")
-            .arg(&scene)
-            .arg("--out")
-            .arg(&out)
-            .args(["--particles", "300", "--threads", "2"])
-            .output()
-            .unwrap();
+        let o = run_scene(&scene, &out, &["--particles", "300"]);
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(o.status.success(), "e = {e}: {err}");
         assert!(err.contains("stable-step factor"), "e = {e}: {err}");
