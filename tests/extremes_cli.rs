@@ -230,3 +230,62 @@ fn strongly_damped_packs_run_stably_at_the_default_safety() {
         assert!((last / 100e6 - 1.0).abs() < 0.01, "e = {e}: ended at {last:e} Pa");
     }
 }
+
+/// A low target makes the servo overshoot: the pack's stiffness falls more slowly than the
+/// pressure, so at 30 kPa the default gain (500/s per unit relative error) over-corrects at
+/// nearly every check and the stress swings across its target for ever — a 100-grain pack
+/// crossed it at 97% of its checks. Such a stage is diagnosed as an overshooting servo (not
+/// "raise servo_gain", not "a gas", which the old advice said), naming the stage's own
+/// `servo_gain`; with that set to a fifth of the default the same stage settles at its target.
+#[test]
+fn a_servo_overshooting_a_low_target_is_told_to_lower_the_stages_gain() {
+    let dir = tmpdir("low-target");
+    let scene_with = |stage_keys: &str| {
+        format!(
+            r#"
+[scene]
+name = "low-target"
+seed = 1
+{GLASS}
+[pack]
+particles = 100
+radius_min = 1.0e-4
+radius_max = 1.5e-4
+initial_fraction = 0.35
+[damping]
+local = 0.7
+[[stage]]
+kind = "compact"
+pressure = "30 kPa"
+{stage_keys}
+"#
+        )
+    };
+    let run = |name: &str, stage_keys: &str| {
+        let scene = dir.join(format!("{name}.toml"));
+        std::fs::write(&scene, scene_with(stage_keys)).unwrap();
+        let out = dir.join(name);
+        let o = run_scene(&scene, &out, &["--quiet"]);
+        (o, out)
+    };
+    let (o, out) = run("default-gain", "max_steps = 400000");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("the servo overshoots") && err.contains("stage[1].servo_gain"), "{err}");
+    assert!(err.contains("e.g. to 100") && !err.contains("raise"), "{err}");
+    let doc: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("partial_summary.json")).unwrap()).unwrap();
+    assert_eq!(doc["stopped"]["cause"], "not_equilibrated", "{}", doc["stopped"]);
+
+    let (o, out) = run("lower-gain", "servo_gain = 100");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let p = doc["curve"][0]["pressure"].as_f64().unwrap();
+    assert!((p / 30e3 - 1.0).abs() < 0.01, "ended at {p:e} Pa");
+
+    let (o, out) = run("negative-gain", "servo_gain = -100");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("stage[1].servo_gain"), "{err}");
+    assert!(!out.exists(), "a refused scene wrote {out:?}");
+}

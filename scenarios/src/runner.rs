@@ -136,7 +136,7 @@ pub enum RunError {
     /// compaction narrowed the periodic cell below twice the pair cutoff
     #[error("pack too small for its periodic cell: {0}")]
     PackTooSmall(String),
-    #[error("stage {stage} ({kind}, target {target}) did not reach equilibrium within {steps} steps: pressure {pressure:e} Pa, unbalanced-force ratio {ufr:.3e}, coordination {coordination:.2}; {advice}")]
+    #[error("stage {stage} ({kind}, target {target}) did not reach equilibrium within {steps} steps: pressure {pressure:e} Pa, unbalanced-force ratio {}, coordination {coordination:.2}; {advice}", ratio_text(*.ufr))]
     NotEquilibrated {
         stage: usize,
         kind: String,
@@ -205,6 +205,68 @@ pub struct StageProgress {
     /// re-equilibrating counts from it
     #[serde(default)]
     pub last_crush_step: Option<u64>,
+    /// how the stress has swung across its target in this stage (for the diagnosis of a
+    /// stage that never settles; it steers nothing)
+    #[serde(default)]
+    pub swings: TargetSwings,
+}
+
+/// The servo's overshoots in a stage: each time the mean stress goes from more than the
+/// tolerance band below its target to more than the band above it, or back, is a crossing.
+/// A servo that keeps crossing is overshooting (its gain is too high for how stiff the pack is
+/// relative to the target), not settling slowly: the two want opposite advice.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TargetSwings {
+    /// the side of the band the stress was last seen outside of: −1 below, +1 above, 0 not yet
+    pub side: i8,
+    /// servo checks recorded
+    pub checks: u64,
+    /// crossings from one side of the band to the other
+    pub crossings: u64,
+    /// the lowest and the highest relative error `(p − p*)/|p*|` seen
+    pub lowest: f64,
+    pub highest: f64,
+}
+
+/// A stage that never settles is diagnosed as an overshooting servo when its stress crossed
+/// its target at least this many times, and at one servo check in a hundred or more (an
+/// overshooting servo crosses at nearly every check; a stage that overshot a few times on its
+/// way and then settled too slowly did not overshoot for want of a lower gain).
+const OVERSHOOTING: u64 = 4;
+
+impl TargetSwings {
+    /// Whether the servo kept overshooting its target (see [`OVERSHOOTING`]).
+    fn overshooting(&self) -> bool {
+        self.crossings >= OVERSHOOTING && 100 * self.crossings >= self.checks
+    }
+
+    /// Record one servo check's relative error of the mean stress.
+    fn record(&mut self, relative_error: f64, band: f64) {
+        if !relative_error.is_finite() {
+            return;
+        }
+        self.checks += 1;
+        // the swing is measured from the first crossing on: the stage's approach to its target
+        // (from a loose pack, or from a much higher pressure) is no overshoot
+        if self.crossings > 0 {
+            self.lowest = self.lowest.min(relative_error);
+            self.highest = self.highest.max(relative_error);
+        }
+        let side = if relative_error > band {
+            1
+        } else if relative_error < -band {
+            -1
+        } else {
+            return;
+        };
+        if self.side != 0 && side != self.side {
+            if self.crossings == 0 {
+                (self.lowest, self.highest) = (relative_error, relative_error);
+            }
+            self.crossings += 1;
+        }
+        self.side = side;
+    }
 }
 
 /// A run in progress: what a checkpoint stores.
@@ -1118,13 +1180,15 @@ fn stage_servo(stage: &Stage, scene: &Scene, sim: &Simulation) -> Option<StressS
     let measured = || rows(&sim.contact_stress());
     match stage {
         Stage::Compact(c) => {
-            let mut s = StressServo::stress(DVec3::from_array(c.stress), l.servo_gain, l.max_strain_rate);
+            let gain = c.equilibrium.servo_gain.unwrap_or(l.servo_gain);
+            let mut s = StressServo::stress(DVec3::from_array(c.stress), gain, l.max_strain_rate);
             s.shear = c.shear_stress.map(Control::Stress);
             Some(s)
         }
         Stage::Relax(r) if r.hold == Hold::Stress => {
             let m = measured();
-            Some(StressServo::stress(DVec3::new(m[0][0], m[1][1], m[2][2]), l.servo_gain, l.max_strain_rate))
+            let gain = r.equilibrium.servo_gain.unwrap_or(l.servo_gain);
+            Some(StressServo::stress(DVec3::new(m[0][0], m[1][1], m[2][2]), gain, l.max_strain_rate))
         }
         Stage::Relax(_) => None,
         Stage::Checkpoint(_) | Stage::Cement(_) | Stage::Probe(_) | Stage::Snapshot(_) | Stage::Restore(_) => {
@@ -1236,6 +1300,7 @@ fn run_stage_to_equilibrium(
                 _ => None,
             },
             last_crush_step: None,
+            swings: TargetSwings::default(),
         });
     }
     let l = &scene.loading;
@@ -1268,10 +1333,14 @@ fn run_stage_to_equilibrium(
         sim.check_dynamics().map_err(RunError::Unstable)?;
         sim.check_fines().map_err(RunError::Crushing)?;
         let sim = &mut state.sim;
-        let progress = state.progress.as_ref().expect("set above");
+        let progress = state.progress.as_mut().expect("set above");
         let stress = rows(&sim.contact_stress());
         let pressure = (stress[0][0] + stress[1][1] + stress[2][2]) / 3.0;
         observer.progress(number, pressure, sim.step_count);
+        if let Some(target) = stage.target_pressure().filter(|t| *t != 0.0) {
+            progress.swings.record((pressure - target) / target.abs(), band);
+        }
+        let progress = &*progress;
         let in_stage = sim.step_count - progress.start_step.max(progress.last_crush_step.unwrap_or(0));
         let (done, error) = match (stage, &progress.servo) {
             (Stage::Strain(s), Some(servo)) => {
@@ -1311,8 +1380,14 @@ fn run_stage_to_equilibrium(
                 }
                 return Ok(finish_stage(state, stage, number, ufr_limit, false, observer));
             }
-            let limits = EquilibriumLimits { band, unbalanced_force: ufr_limit, safety: scene.time.safety };
-            return Err(not_equilibrated(number, stage, max_steps, &m, &limits, error));
+            let limits = EquilibriumLimits {
+                band,
+                unbalanced_force: ufr_limit,
+                safety: scene.time.safety,
+                servo_gain: equilibrium.servo_gain.unwrap_or(l.servo_gain),
+                stage_gain: equilibrium.servo_gain.is_some(),
+            };
+            return Err(not_equilibrated(number, stage, max_steps, &m, &limits, error, &progress.swings));
         }
         if let Some(every) = ctx.options.checkpoint_every {
             if state.sim.step_count >= state.last_checkpoint_step + every {
@@ -1376,6 +1451,10 @@ struct EquilibriumLimits {
     unbalanced_force: f64,
     /// the scene's time-step safety factor (`time.safety`)
     safety: f64,
+    /// the stage's servo gain, 1/s
+    servo_gain: f64,
+    /// whether the stage sets it (`stage[i].servo_gain`) rather than `loading.servo_gain`
+    stage_gain: bool,
 }
 
 /// Above this multiple of its limit, an unbalanced-force ratio at the end of a stage means the
@@ -1393,6 +1472,7 @@ fn not_equilibrated(
     m: &StateMeasures,
     limits: &EquilibriumLimits,
     error: f64,
+    swings: &TargetSwings,
 ) -> RunError {
     let target = match stage.target_pressure() {
         Some(p) => format!("{p:e} Pa"),
@@ -1400,7 +1480,17 @@ fn not_equilibrated(
     };
     let default_safety = TimeSpec::default().safety;
     let restless = m.unbalanced_force_ratio >= NEVER_AT_REST * limits.unbalanced_force;
-    let advice = if m.coordination < 1.0 {
+    let advice = if swings.overshooting() {
+        let key = if limits.stage_gain { format!("stage[{number}].servo_gain") } else { "loading.servo_gain".into() };
+        format!(
+            "the servo overshoots: the stress crossed its target {} times in this stage, swinging between {:.0}% below and {:.0}% above it — its gain is too high for how stiff the pack is relative to a target this low (the pack's stiffness falls more slowly than the pressure, so each correction overshoots more the lower the target); lower the gain for this stage (stage[{number}].servo_gain; {key} is {}), e.g. to {}",
+            swings.crossings,
+            -100.0 * swings.lowest,
+            100.0 * swings.highest,
+            limits.servo_gain,
+            limits.servo_gain / 5.0
+        )
+    } else if m.coordination < 1.0 {
         format!(
             "the pack is a gas at this pressure (no load-bearing contact network: coordination {:.2}); a target this low may be a unit slip (pressures are Pa: 100 MPa is 100e6 or \"100 MPa\"), or start from a denser pack",
             m.coordination
@@ -1459,6 +1549,15 @@ fn finish_stage(
     measured_point(state, number, stage, &m, equilibrated, converged)
 }
 
+/// An unbalanced-force ratio for a message: undefined without contact forces.
+fn ratio_text(ufr: f64) -> String {
+    if ufr.is_finite() {
+        format!("{ufr:.3e}")
+    } else {
+        "undefined (no contact forces)".into()
+    }
+}
+
 /// Read a checkpoint file (for `--restart`).
 pub fn read_checkpoint(path: &Path) -> Result<Checkpoint, checkpoint::CheckpointError> {
     checkpoint::read(path)
@@ -1469,9 +1568,61 @@ mod tests {
     use super::*;
 
     fn advice_for(ufr: f64, coordination: f64, safety: f64, error: f64) -> String {
+        advice_with_swings(ufr, coordination, safety, error, &TargetSwings::default())
+    }
+
+    fn advice_with_swings(ufr: f64, coordination: f64, safety: f64, error: f64, swings: &TargetSwings) -> String {
         let m = StateMeasures { unbalanced_force_ratio: ufr, coordination, pressure: 1e7, ..Default::default() };
-        let limits = EquilibriumLimits { band: 0.01, unbalanced_force: 0.01, safety };
-        not_equilibrated(4, &Stage::hydrostatic(1e7), 2_000_000, &m, &limits, error).to_string()
+        let limits =
+            EquilibriumLimits { band: 0.01, unbalanced_force: 0.01, safety, servo_gain: 500.0, stage_gain: false };
+        not_equilibrated(4, &Stage::hydrostatic(1e7), 2_000_000, &m, &limits, error, swings).to_string()
+    }
+
+    fn swings_of(errors: &[f64]) -> TargetSwings {
+        let mut s = TargetSwings::default();
+        errors.iter().for_each(|e| s.record(*e, 0.01));
+        s
+    }
+
+    /// A crossing is a move from outside the band on one side to outside it on the other:
+    /// the approach to the target and the wiggles inside the band are none, and the swing's
+    /// extremes are taken from the first crossing on (not the stage's start, far from target).
+    #[test]
+    fn target_swings_count_crossings_of_the_band_only() {
+        // from a loose pack: up to the target, a little past it inside the band, settled
+        let settling = swings_of(&[-1.0, -0.6, -0.2, -0.03, 0.005, -0.004, 0.002, 0.0]);
+        assert_eq!((settling.crossings, settling.checks), (0, 8));
+        assert!(!settling.overshooting());
+        // unloading from 600 times the target, then swinging across it at every check
+        let mut errors = vec![600.0, 40.0];
+        errors.extend((0..50).map(|k| if k % 2 == 0 { -1.1 } else { 2.3 }));
+        let chattering = swings_of(&errors);
+        assert_eq!(chattering.crossings, 50);
+        assert_eq!((chattering.lowest, chattering.highest), (-1.1, 2.3));
+        assert!(chattering.overshooting());
+        // a few overshoots early in a long stage that then settles slowly: not the servo
+        let mut errors: Vec<f64> = [-1.0, 0.5, -0.3, 0.2, -0.1, 0.05].into();
+        errors.extend(std::iter::repeat(0.02).take(1000));
+        let early = swings_of(&errors);
+        assert_eq!(early.crossings, 5);
+        assert!(!early.overshooting());
+        // non-finite errors (no contacts) are skipped
+        assert_eq!(swings_of(&[f64::NAN, f64::INFINITY]).checks, 0);
+    }
+
+    /// A servo that keeps crossing its target is told to lower its gain, naming the stage's
+    /// key and a value, whatever the last state looks like (even a momentary gas).
+    #[test]
+    fn an_overshooting_servo_is_told_to_lower_its_gain() {
+        let chattering = swings_of(&(0..40).map(|k| if k % 2 == 0 { -1.0 } else { 1.5 }).collect::<Vec<_>>());
+        for coordination in [0.1, 5.2] {
+            let advice = advice_with_swings(0.5, coordination, 0.15, 0.8, &chattering);
+            assert!(advice.contains("servo overshoots") && advice.contains("39 times"), "{advice}");
+            assert!(advice.contains("stage[4].servo_gain") && advice.contains("e.g. to 100"), "{advice}");
+            assert!(!advice.contains("gas") && !advice.contains("raise"), "{advice}");
+        }
+        let undefined = advice_with_swings(f64::NAN, 0.0, 0.15, 1.0, &TargetSwings::default());
+        assert!(undefined.contains("undefined (no contact forces)") && !undefined.contains("NaN"), "{undefined}");
     }
 
     /// A stage that never equilibrates is diagnosed by what its last state shows: a pack that

@@ -11,8 +11,8 @@
 //! | `snapshot` | `name` (default `"snapshot"`) | remember the current state |
 //! | `restore` | `name` (default `"snapshot"`) | go back to a remembered state (e.g. to cement the same precompacted pack with another cement volume) |
 //!
-//! `compact` and `relax` stages take optional `unbalanced_force`, `pressure_tolerance` and
-//! `max_steps` overriding the scene's `[loading]` settings. Pressures and stresses are Pa
+//! `compact` and `relax` stages take optional `unbalanced_force`, `pressure_tolerance`,
+//! `max_steps` and `servo_gain` overriding the scene's `[loading]` settings. Pressures and stresses are Pa
 //! (compression positive) or strings with a unit (`"100 MPa"`).
 //!
 //! Stages are counted from 1 in error messages, as they appear in the file: `stage[2].pressure`.
@@ -27,6 +27,10 @@ pub struct Equilibrium {
     pub unbalanced_force: Option<f64>,
     pub pressure_tolerance: Option<f64>,
     pub max_steps: Option<u64>,
+    /// the servo's gain in this stage, 1/s per unit relative stress error (None: the scene's
+    /// `loading.servo_gain`): a low target may need a lower gain than the rest of the run
+    #[serde(default)]
+    pub servo_gain: Option<f64>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -290,6 +294,7 @@ impl<'a> Fields<'a> {
             unbalanced_force: self.positive("unbalanced_force", Dimension::Dimensionless)?,
             pressure_tolerance: self.positive("pressure_tolerance", Dimension::Dimensionless)?,
             max_steps: self.count("max_steps")?,
+            servo_gain: self.positive("servo_gain", Dimension::Dimensionless)?,
         })
     }
 
