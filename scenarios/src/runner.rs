@@ -1602,7 +1602,7 @@ mod tests {
         assert!(chattering.overshooting());
         // a few overshoots early in a long stage that then settles slowly: not the servo
         let mut errors: Vec<f64> = [-1.0, 0.5, -0.3, 0.2, -0.1, 0.05].into();
-        errors.extend(std::iter::repeat(0.02).take(1000));
+        errors.extend(std::iter::repeat_n(0.02, 1000));
         let early = swings_of(&errors);
         assert_eq!(early.crossings, 5);
         assert!(!early.overshooting());
