@@ -35,6 +35,9 @@ impl Pack {
         let bad = |line: usize, reason: String| PackError::Format { path: p.clone(), line, reason };
         let mut cell = None;
         let (mut ids, mut positions, mut radii) = (Vec::new(), Vec::new(), Vec::new());
+        // each grain's line, and the line of each id (ids are the grains' identity: pair
+        // state is keyed by them, so two rows with one id are refused)
+        let (mut lines, mut line_of_id) = (Vec::new(), std::collections::HashMap::new());
         for (k, raw) in text.lines().enumerate() {
             let line = k + 1;
             let t = raw.trim();
@@ -86,15 +89,77 @@ impl Pack {
             if !(v[3].is_finite() && v[3] > 0.0 && v[..3].iter().all(|x| x.is_finite())) {
                 return Err(bad(line, "coordinates must be finite and radius > 0".into()));
             }
+            if let Some(first) = line_of_id.insert(id, line) {
+                return Err(bad(line, format!("id {id} is already the grain of line {first}: ids must be unique")));
+            }
             ids.push(id);
             positions.push(DVec3::new(v[0], v[1], v[2]));
             radii.push(v[3]);
+            lines.push(line);
         }
         let cell = cell.ok_or_else(|| bad(1, "missing '# box xlo xhi ylo yhi zlo zhi' line".into()))?;
         if positions.is_empty() {
             return Err(bad(1, "no particles".into()));
         }
-        Ok(Pack { cell, ids, positions, radii })
+        let pack = Pack { cell, ids, positions, radii };
+        if let Some((i, j, distance)) = pack.centre_inside_another() {
+            let (a, b) = if lines[i] < lines[j] { (i, j) } else { (j, i) };
+            return Err(bad(
+                lines[b],
+                format!(
+                    "grain {} has its centre inside grain {} (line {}): centre distance {distance:.3e} m, radii {:.3e} and {:.3e} m — not a sphere pack (a duplicated or mistyped row?)",
+                    pack.ids[b], pack.ids[a], lines[a], pack.radii[b], pack.radii[a]
+                ),
+            ));
+        }
+        Ok(pack)
+    }
+
+    /// The first pair of grains (in index order of the first) of which one has its centre
+    /// inside the other — `|x_i − x_j| < max(R_i, R_j)`, minimum image, an overlap larger than
+    /// the smaller radius — with their distance; None for a sphere pack. Binned in the cell's
+    /// fractional coordinates (bins at least `2 R_max` wide), so O(N).
+    pub fn centre_inside_another(&self) -> Option<(usize, usize, f64)> {
+        let r_max = self.radii.iter().copied().fold(0.0, f64::max);
+        let heights = self.cell.perpendicular_heights();
+        let bins = |h: f64| ((h / (2.0 * r_max)).floor() as usize).clamp(1, 1 << 10);
+        let m = [bins(heights.x), bins(heights.y), bins(heights.z)];
+        let bin_of = |p: DVec3| {
+            let f = self.cell.fractional(self.cell.wrap(p) - self.cell.lo);
+            let c = |v: f64, n: usize| ((v * n as f64).floor().max(0.0) as usize).min(n - 1);
+            [c(f.x, m[0]), c(f.y, m[1]), c(f.z, m[2])]
+        };
+        let index = |b: [usize; 3]| (b[0] * m[1] + b[1]) * m[2] + b[2];
+        let mut grid: std::collections::HashMap<usize, Vec<usize>> = std::collections::HashMap::new();
+        let bin: Vec<[usize; 3]> = self.positions.iter().map(|p| bin_of(*p)).collect();
+        for (i, b) in bin.iter().enumerate() {
+            grid.entry(index(*b)).or_default().push(i);
+        }
+        for (i, b) in bin.iter().enumerate() {
+            let mut seen = Vec::with_capacity(27);
+            for dx in -1i64..=1 {
+                for dy in -1i64..=1 {
+                    for dz in -1i64..=1 {
+                        let w = |c: usize, d: i64, n: usize| (c as i64 + d).rem_euclid(n as i64) as usize;
+                        let k = index([w(b[0], dx, m[0]), w(b[1], dy, m[1]), w(b[2], dz, m[2])]);
+                        if seen.contains(&k) {
+                            continue;
+                        }
+                        seen.push(k);
+                        for &j in grid.get(&k).map(|v| v.as_slice()).unwrap_or(&[]) {
+                            if j <= i {
+                                continue;
+                            }
+                            let d = self.cell.minimum_image(self.positions[i] - self.positions[j]).length();
+                            if d < self.radii[i].max(self.radii[j]) {
+                                return Some((i, j, d));
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        None
     }
 
     pub fn write(&self, path: &Path, comment: &str) -> std::io::Result<()> {
@@ -188,6 +253,40 @@ mod tests {
                 assert!(d >= a.radii[i] + a.radii[j]);
             }
         }
+    }
+
+    fn read_text(name: &str, text: &str) -> Result<Pack, PackError> {
+        let path = std::env::temp_dir().join(format!("cemdem-pack-{name}-{}.txt", std::process::id()));
+        std::fs::write(&path, text).unwrap();
+        let pack = Pack::read(&path);
+        std::fs::remove_file(&path).ok();
+        pack
+    }
+
+    /// Ids are the grains' identity (pair state is keyed by them): a repeated id is refused,
+    /// naming both lines; so is a row whose grain has its centre inside another's (found as
+    /// two coincident rows, which ran and blew up at the fifth step), across the periodic
+    /// boundary too — while touching and moderately overlapping grains are a pack.
+    #[test]
+    fn a_pack_file_with_a_repeated_id_or_a_grain_inside_another_is_refused() {
+        let head = "# box 0 1e-3 0 1e-3 0 1e-3\n";
+        let err = read_text("dup", &format!("{head}1 5e-4 5e-4 5e-4 1e-4\n1 1e-4 1e-4 1e-4 1e-4\n")).unwrap_err();
+        assert!(err.to_string().contains("line 3: id 1 is already the grain of line 2"), "{err}");
+        let err = read_text("same", &format!("{head}1 5e-4 5e-4 5e-4 1e-4\n2 5e-4 5e-4 5e-4 1e-4\n")).unwrap_err();
+        assert!(err.to_string().contains("line 3: grain 2 has its centre inside grain 1 (line 2)"), "{err}");
+        // across the boundary: x = 0.02 mm and x = 0.96 mm are 0.06 mm apart, inside r = 0.1 mm
+        let err = read_text("wrap", &format!("{head}7 2e-5 5e-4 5e-4 1e-4\n9 9.6e-4 5e-4 5e-4 0.5e-4\n")).unwrap_err();
+        assert!(err.to_string().contains("grain 9 has its centre inside grain 7"), "{err}");
+        // touching (2R apart) and overlapping by half the radius: accepted
+        let ok =
+            read_text("ok", &format!("{head}1 2e-4 5e-4 5e-4 1e-4\n2 4e-4 5e-4 5e-4 1e-4\n3 2e-4 5e-4 3.5e-4 1e-4\n"));
+        assert_eq!(ok.unwrap().ids, vec![1, 2, 3]);
+        // every pair checked: a random pack against all pairs
+        let a = Pack::random_loose(300, 1e-4, 1.5e-4, 0.35, 3).unwrap();
+        assert_eq!(a.centre_inside_another(), None);
+        let mut b = a.clone();
+        b.positions[211] = b.positions[17] + DVec3::new(0.0, 0.5e-4, 0.0);
+        assert_eq!(b.centre_inside_another().map(|(i, j, _)| (i, j)), Some((17, 211)));
     }
 
     #[test]
