@@ -40,6 +40,25 @@ kind = "compact"
 pressure = "PMAX"
 "#;
 
+/// The head of a scene of 100 glass beads (0.2–0.3 mm) from a random loose pack, with
+/// Cundall's local damping: `[scene]`, `[material]`, `[pack]`, `[damping]`.
+fn small_glass_pack(name: &str) -> String {
+    format!(
+        r#"
+[scene]
+name = "{name}"
+seed = 1
+{GLASS}
+[pack]
+particles = 100
+radius_min = 1.0e-4
+radius_max = 1.5e-4
+initial_fraction = 0.35
+[damping]
+local = 0.7"#
+    )
+}
+
 fn finite_numbers(v: &serde_json::Value, path: &str) {
     match v {
         serde_json::Value::Number(n) => assert!(n.as_f64().unwrap().is_finite(), "{path}"),
@@ -157,19 +176,9 @@ fn extreme_runs_complete_or_stop_with_a_diagnosis() {
 #[test]
 fn grains_too_weak_stop_when_their_fines_fill_the_pores() {
     let dir = tmpdir("weak-grains");
+    let head = small_glass_pack("weak-grains");
     let text = format!(
-        r#"
-[scene]
-name = "weak-grains"
-seed = 1
-{GLASS}
-[pack]
-particles = 100
-radius_min = 1.0e-4
-radius_max = 1.5e-4
-initial_fraction = 0.35
-[damping]
-local = 0.7
+        r#"{head}
 [loading]
 unbalanced_force = 0.01
 [crushing]
@@ -242,23 +251,13 @@ fn a_servo_overshooting_a_low_target_is_told_to_lower_the_stages_gain() {
     let dir = tmpdir("low-target");
     let scene_with = |stage_keys: &str| {
         format!(
-            r#"
-[scene]
-name = "low-target"
-seed = 1
-{GLASS}
-[pack]
-particles = 100
-radius_min = 1.0e-4
-radius_max = 1.5e-4
-initial_fraction = 0.35
-[damping]
-local = 0.7
+            r#"{}
 [[stage]]
 kind = "compact"
 pressure = "30 kPa"
 {stage_keys}
-"#
+"#,
+            small_glass_pack("low-target")
         )
     };
     let run = |name: &str, stage_keys: &str| {
