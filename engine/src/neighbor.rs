@@ -151,8 +151,7 @@ impl NeighborList {
         let n = positions.len();
         let r_max = radii.iter().cloned().fold(0.0, f64::max);
         let reach = 2.0 * r_max + self.skin;
-        let dims = (cell.perpendicular_heights() / reach).floor().max(DVec3::ONE);
-        let (nx, ny, nz) = (dims.x as usize, dims.y as usize, dims.z as usize);
+        let [nx, ny, nz] = bins(cell.perpendicular_heights(), reach, n);
         let cell_of = |p: DVec3| {
             let s = cell.fractional(p - cell.lo);
             let c = |v: f64, m: usize| ((v * m as f64) as usize).min(m - 1);
@@ -272,9 +271,79 @@ impl NeighborList {
     }
 }
 
+/// The most bins per grain of a build (see [`bins`]).
+const BINS_PER_GRAIN: usize = 8;
+
+/// Bins per cell axis for a pair reach `reach` (m) and `n` grains: as many as fit across each
+/// perpendicular height (a bin must be at least the reach wide, so that a grain's pairs lie in
+/// its 27 bins), but no more than [`BINS_PER_GRAIN`] per grain (+ 64) in all — a dilute gas's
+/// cell would otherwise allocate bins by its volume at every build (100 grains at a packing
+/// fraction of 3.5e-7: 1.5e8 bins, 2 GB and 27 ms a step; LAMMPS stops there with "Too many
+/// neighbor bins"). Wider bins only hold more grains; the list, sorted per owner, is the same.
+pub fn bins(heights: DVec3, reach: f64, n: usize) -> [usize; 3] {
+    let fit = (heights / reach).floor().max(DVec3::ONE);
+    let most = (BINS_PER_GRAIN * n + 64) as f64;
+    let shrink = (fit.element_product() / most).cbrt().max(1.0);
+    let per_axis = |f: f64| ((f / shrink).floor() as usize).max(1);
+    [per_axis(fit.x), per_axis(fit.y), per_axis(fit.z)]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A dense pack's bins are as fine as the reach allows (bins of its size were what the
+    /// list was built with before the bound); a dilute one's stay within the bound, and the
+    /// bound keeps bins no narrower than the reach.
+    #[test]
+    fn bins_are_bounded_by_the_grain_count_and_never_narrower_than_the_reach() {
+        assert_eq!(bins(DVec3::splat(4.5e-3), 3.1e-4, 4000), [14, 14, 14]);
+        let h = DVec3::new(0.133, 0.12, 0.14);
+        let b = bins(h, 3.1e-4, 100);
+        assert!(b.iter().product::<usize>() <= 8 * 100 + 64, "{b:?}");
+        for k in 0..3 {
+            assert!(h[k] / b[k] as f64 >= 3.1e-4 && b[k] >= 1);
+        }
+        assert_eq!(bins(DVec3::splat(1e-4), 3.1e-4, 2), [1, 1, 1]);
+    }
+
+    /// In a dilute pack, whose bins the bound widens, the list still holds exactly the pairs of
+    /// a brute-force search.
+    #[test]
+    fn a_dilute_packs_list_matches_brute_force() {
+        let cell = PeriodicCell::new(DVec3::ZERO, DVec3::splat(0.05));
+        let mut s = 777u64;
+        let mut rnd = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s % 1_000_000) as f64 / 1e6
+        };
+        let n = 60;
+        // clusters of grains near a few points, so that pairs exist at all
+        let centres: Vec<DVec3> = (0..4).map(|_| DVec3::new(rnd(), rnd(), rnd()) * 0.05).collect();
+        let pos: Vec<DVec3> = (0..n).map(|i| centres[i % 4] + (DVec3::new(rnd(), rnd(), rnd()) - 0.5) * 1e-3).collect();
+        let rad: Vec<f64> = (0..n).map(|_| 1e-4 + 5e-5 * rnd()).collect();
+        let b = bins(cell.perpendicular_heights(), 2.0 * 1.5e-4 + 1e-5, n);
+        assert!(b.iter().product::<usize>() < (0.05f64 / 3.1e-4).powi(3) as usize / 1000, "{b:?}");
+        let mut nl = NeighborList::new(1e-5);
+        let ids: Vec<u64> = (1..=n as u64).collect();
+        nl.build(&cell, &pos, &rad, &ids, &CarriedHistory::default(), &[]);
+        let mut brute = 0;
+        for i in 0..n {
+            for j in i + 1..n {
+                let cut = rad[i] + rad[j] + 1e-5;
+                if cell.minimum_image(pos[i] - pos[j]).length_squared() < cut * cut {
+                    brute += 1;
+                    let (o, p) = if owns(n, i, j) { (i, j) } else { (j, i) };
+                    let range = nl.first[o] as usize..nl.first[o + 1] as usize;
+                    assert!(nl.partner[range].contains(&(p as u32)), "missing pair {i} {j}");
+                }
+            }
+        }
+        assert!(brute > 20, "{brute}");
+        assert_eq!(nl.pairs(), brute);
+    }
 
     /// The list holds exactly the pairs a brute-force search finds, across periodic faces.
     #[test]

@@ -195,7 +195,8 @@ impl Pack {
         let volume: f64 = radii.iter().map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3)).sum();
         let edge = (volume / fraction).cbrt();
         let cell = PeriodicCell::new(DVec3::ZERO, DVec3::splat(edge));
-        let m = ((edge / (2.0 * r_max)).floor() as usize).max(1);
+        // bins at least 2 r_max wide, and at most ≈ 8 per grain (a dilute pack's cell is large)
+        let m = crate::neighbor::bins(DVec3::splat(edge), 2.0 * r_max, n)[0];
         let mut grid: Vec<Vec<u32>> = vec![Vec::new(); m * m * m];
         let cid = |p: DVec3| {
             let c = |v: f64| ((v / edge * m as f64) as usize).min(m - 1);
