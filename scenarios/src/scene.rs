@@ -515,14 +515,18 @@ impl Scene {
             return Err(range("time.skin", self.time.skin, "0 < skin ≤ 2 (× smallest radius)"));
         }
         let l = &self.loading;
-        for (k, v) in [
-            ("loading.servo_gain", l.servo_gain),
-            ("loading.max_strain_rate", l.max_strain_rate),
-            ("loading.unbalanced_force", l.unbalanced_force),
-            ("loading.pressure_tolerance", l.pressure_tolerance),
-        ] {
+        for (k, v) in [("loading.servo_gain", l.servo_gain), ("loading.max_strain_rate", l.max_strain_rate)] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(range(k, v, "finite, > 0"));
+            }
+        }
+        // relative measures: at 1 or above they accept anything (a stress off by its whole
+        // target, net forces as large as the contact forces)
+        for (k, v) in
+            [("loading.unbalanced_force", l.unbalanced_force), ("loading.pressure_tolerance", l.pressure_tolerance)]
+        {
+            if !(v > 0.0 && v < 1.0) {
+                return Err(range(k, v, "0 < value < 1 (a relative measure)"));
             }
         }
         if l.check_interval == 0 {
@@ -585,6 +589,26 @@ mod tests {
         let bad = SHIPPED.replace("density = 2500.0", "density = -1.0");
         let e = Scene::from_toml(&bad, "t").unwrap_err().to_string();
         assert!(e.contains("material.density") && e.contains("> 0"), "{e}");
+    }
+
+    /// Relative tolerances at 1 or above accept anything (found by fuzzing: a
+    /// `pressure_tolerance` of 10000 ended stages at any pressure and ran for minutes): refused
+    /// in `[loading]` and in a stage alike, with the range; values just below 1 are accepted.
+    #[test]
+    fn relative_tolerances_of_one_or_more_are_refused() {
+        assert!(SHIPPED.contains("unbalanced_force = 0.01") && SHIPPED.contains("pressure_tolerance = 0.01"));
+        for key in ["unbalanced_force", "pressure_tolerance"] {
+            for v in ["1.0", "10000.0"] {
+                let bad = SHIPPED.replacen(&format!("{key} = 0.01"), &format!("{key} = {v}"), 1);
+                let e = Scene::from_toml(&bad, "t").unwrap_err().to_string();
+                assert!(e.contains(&format!("loading.{key}")) && e.contains("0 < value < 1"), "{e}");
+            }
+            let ok = SHIPPED.replacen(&format!("{key} = 0.01"), &format!("{key} = 0.5"), 1);
+            assert!(Scene::from_toml(&ok, "t").is_ok(), "{key} = 0.5");
+            let staged = format!("{SHIPPED}\n[[stage]]\nkind = \"compact\"\npressure = 1e6\n{key} = 2.0\n");
+            let e = Scene::from_toml(&staged, "t").unwrap_err().to_string();
+            assert!(e.contains(&format!("].{key}")) && e.contains("0 < value < 1"), "{e}");
+        }
     }
 
     #[test]

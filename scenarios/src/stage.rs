@@ -246,6 +246,18 @@ impl<'a> Fields<'a> {
         Ok(v)
     }
 
+    /// A relative tolerance or ratio: dimensionless, 0 < v < 1 (at 1 or above it accepts
+    /// anything: a stress off by its whole target, net forces as large as the contact forces).
+    fn below_one(&mut self, k: &'static str) -> Result<Option<f64>, SceneError> {
+        let v = self.quantity(k, Dimension::Dimensionless)?;
+        if let Some(x) = v {
+            if !(x > 0.0 && x < 1.0) {
+                return Err(range(&self.key(k), x, "0 < value < 1 (a relative measure)"));
+            }
+        }
+        Ok(v)
+    }
+
     /// A Coulomb friction coefficient: dimensionless, finite, ≥ 0.
     fn friction(&mut self, k: &'static str) -> Result<Option<f64>, SceneError> {
         let v = self.quantity(k, Dimension::Dimensionless)?;
@@ -291,8 +303,8 @@ impl<'a> Fields<'a> {
 
     fn equilibrium(&mut self) -> Result<Equilibrium, SceneError> {
         Ok(Equilibrium {
-            unbalanced_force: self.positive("unbalanced_force", Dimension::Dimensionless)?,
-            pressure_tolerance: self.positive("pressure_tolerance", Dimension::Dimensionless)?,
+            unbalanced_force: self.below_one("unbalanced_force")?,
+            pressure_tolerance: self.below_one("pressure_tolerance")?,
             max_steps: self.count("max_steps")?,
             servo_gain: self.positive("servo_gain", Dimension::Dimensionless)?,
         })
@@ -492,7 +504,7 @@ fn parse_probe(f: &mut Fields) -> Result<ProbeStage, SceneError> {
         Some(toml::Value::Boolean(b)) => *b,
         Some(v) => return Err(range(&f.key("relax"), v, "true or false")),
     };
-    let unbalanced_force = f.positive("unbalanced_force", Dimension::Dimensionless)?.unwrap_or(1e-5);
+    let unbalanced_force = f.below_one("unbalanced_force")?.unwrap_or(1e-5);
     let max_steps = f.count("max_steps")?;
     let fluid =
         match (f.positive("fluid_modulus", Dimension::Pressure)?, f.positive("fluid_density", Dimension::Density)?) {
