@@ -688,19 +688,37 @@ pub(crate) fn parse_stages(tables: &[toml::Table]) -> Result<Vec<Stage>, SceneEr
 /// random loose pack (which carries no stress).
 pub(crate) fn check_order(stages: &[Stage], starts_from_file: bool) -> Result<(), SceneError> {
     let mut confined = starts_from_file;
-    let mut snapshots: Vec<&str> = Vec::new();
+    // the stage (from 1) whose cement the pack carries now, if any
+    let mut cemented_by: Option<usize> = None;
+    // each snapshot's name and the cementation it remembers
+    let mut snapshots: Vec<(&str, Option<usize>)> = Vec::new();
     for (i, s) in stages.iter().enumerate() {
         match s {
-            Stage::Snapshot(n) => snapshots.push(&n.name),
-            Stage::Restore(n) if !snapshots.contains(&n.name.as_str()) => {
-                return Err(key_error(
-                    &format!("stage[{}].name", i + 1),
-                    format!(
-                        "no earlier snapshot stage named \"{}\" (snapshots so far: {})",
-                        n.name,
-                        quoted(&snapshots)
-                    ),
-                ))
+            Stage::Snapshot(n) => snapshots.push((&n.name, cemented_by)),
+            Stage::Restore(n) => match snapshots.iter().rev().find(|(name, _)| *name == n.name) {
+                Some((_, cemented)) => cemented_by = *cemented,
+                None => {
+                    let names: Vec<&str> = snapshots.iter().map(|(name, _)| *name).collect();
+                    return Err(key_error(
+                        &format!("stage[{}].name", i + 1),
+                        format!(
+                            "no earlier snapshot stage named \"{}\" (snapshots so far: {})",
+                            n.name,
+                            quoted(&names)
+                        ),
+                    ));
+                }
+            },
+            Stage::Cement(_) => {
+                if let Some(first) = cemented_by {
+                    return Err(key_error(
+                        &format!("stage[{}].kind", i + 1),
+                        format!(
+                            "the pack is cemented already (by stage {first}): a cement stage cements an uncemented pack's contacts — to compare cement contents on one pack, put a snapshot stage before stage {first} and a restore stage before this one (as scenarios/moduli-vs-cement.toml does)"
+                        ),
+                    ));
+                }
+                cemented_by = Some(i + 1);
             }
             _ => {}
         }
@@ -837,6 +855,30 @@ file = "after.ckpt"
         let e = err(&cement("tensile_strength = 6e7"));
         assert!(e.contains("stage[2].strength.shear_strength") && e.contains("missing"), "{e}");
         assert!(parse(&cement("tensile_strength = 6e7, shear_strength = 3.5e7")).is_ok());
+    }
+
+    /// A cement stage cements an uncemented pack (found by fuzzing: a duplicated cement stage
+    /// ran to it and stopped with "grains 8 and 16 are bonded already"): a second one on a
+    /// cemented pack is refused before the run, unless a restore of a snapshot taken before
+    /// the first cementation comes between them — the moduli-vs-cement pattern, which stays valid.
+    #[test]
+    fn a_cement_stage_on_a_cemented_pack_is_refused_before_the_run() {
+        let compact = "[[stage]]\nkind = \"compact\"\npressure = 1e6\n";
+        let cement = "[[stage]]\nkind = \"cement\"\nbulk_modulus = 6.8e9\nshear_modulus = 2e9\nvolume_fraction = 0.1\nstrength = { criterion = \"parallel_bond\", tensile_strength = 6e7, shear_strength = 3.5e7 }\n";
+        let snapshot = |name: &str| format!("[[stage]]\nkind = \"snapshot\"\nname = \"{name}\"\n");
+        let restore = |name: &str| format!("[[stage]]\nkind = \"restore\"\nname = \"{name}\"\n");
+        let e = err(&format!("{compact}{cement}{compact}{cement}"));
+        assert!(e.contains("stage[4].kind") && e.contains("cemented already (by stage 2)"), "{e}");
+        // restored to the uncemented pack in between: valid (moduli-vs-cement)
+        let s = parse(&format!("{compact}{}{cement}{}{cement}", snapshot("bare"), restore("bare")));
+        assert_eq!(s.unwrap().len(), 5);
+        // restored to a snapshot taken after the cementation: still cemented
+        let e = err(&format!("{compact}{cement}{}{}{cement}", snapshot("set"), restore("set")));
+        assert!(e.contains("stage[5].kind") && e.contains("by stage 2"), "{e}");
+        // a snapshot name reused: the restore goes back to the latest one of that name
+        let e = err(&format!("{compact}{}{cement}{}{}{cement}", snapshot("s"), snapshot("s"), restore("s")));
+        assert!(e.contains("stage[6].kind") && e.contains("by stage 3"), "{e}");
+        assert!(err(&format!("{compact}{}", restore("none"))).contains("no earlier snapshot stage named \"none\""));
     }
 
     #[test]
