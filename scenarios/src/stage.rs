@@ -699,6 +699,7 @@ pub(crate) fn check_order(stages: &[Stage], starts_from_file: bool) -> Result<()
                 Some((_, cemented)) => cemented_by = *cemented,
                 None => {
                     let names: Vec<&str> = snapshots.iter().map(|(name, _)| *name).collect();
+                    let names = if names.is_empty() { "none".to_string() } else { quoted(&names) };
                     return Err(key_error(
                         &format!("stage[{}].name", i + 1),
                         format!(
@@ -878,7 +879,8 @@ file = "after.ckpt"
         // a snapshot name reused: the restore goes back to the latest one of that name
         let e = err(&format!("{compact}{}{cement}{}{}{cement}", snapshot("s"), snapshot("s"), restore("s")));
         assert!(e.contains("stage[6].kind") && e.contains("by stage 3"), "{e}");
-        assert!(err(&format!("{compact}{}", restore("none"))).contains("no earlier snapshot stage named \"none\""));
+        let e = err(&format!("{compact}{}", restore("gone")));
+        assert!(e.contains("no earlier snapshot stage named \"gone\" (snapshots so far: none)"), "{e}");
     }
 
     #[test]
