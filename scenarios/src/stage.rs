@@ -702,11 +702,7 @@ pub(crate) fn check_order(stages: &[Stage], starts_from_file: bool) -> Result<()
                     let names = if names.is_empty() { "none".to_string() } else { quoted(&names) };
                     return Err(key_error(
                         &format!("stage[{}].name", i + 1),
-                        format!(
-                            "no earlier snapshot stage named \"{}\" (snapshots so far: {})",
-                            n.name,
-                            quoted(&names)
-                        ),
+                        format!("no earlier snapshot stage named \"{}\" (snapshots so far: {names})", n.name),
                     ));
                 }
             },
