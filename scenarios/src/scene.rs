@@ -591,6 +591,22 @@ mod tests {
         assert!(e.contains("material.density") && e.contains("> 0"), "{e}");
     }
 
+    /// A scene keeps its identity (its canonical form, which a restart compares with the
+    /// checkpoint's) when a key it does not use is added to the program: a stage without
+    /// `servo_gain` has none in its canonical form (a checkpoint from before the key existed
+    /// was refused as "made by another scene" at `stages[0].equilibrium.servo_gain`), and one
+    /// with it has it.
+    #[test]
+    fn an_unset_stage_servo_gain_leaves_the_scenes_identity_as_it_was() {
+        let plain = Scene::from_toml(SHIPPED, "t").unwrap().canonical_json();
+        assert!(!plain.to_string().contains("servo_gain\":null"), "{}", plain["stages"][0]);
+        assert!(plain["stages"][0]["equilibrium"].get("servo_gain").is_none(), "{}", plain["stages"][0]);
+        let set = SHIPPED.replacen("pressure = 1e6\n", "pressure = 1e6\nservo_gain = 100\n", 1);
+        assert_ne!(set, SHIPPED);
+        let set = Scene::from_toml(&set, "t").unwrap().canonical_json();
+        assert_eq!(set["stages"][0]["equilibrium"]["servo_gain"], 100.0, "{}", set["stages"][0]);
+    }
+
     /// Relative tolerances at 1 or above accept anything (found by fuzzing: a
     /// `pressure_tolerance` of 10000 ended stages at any pressure and ran for minutes): refused
     /// in `[loading]` and in a stage alike, with the range; values just below 1 are accepted.

@@ -28,8 +28,10 @@ pub struct Equilibrium {
     pub pressure_tolerance: Option<f64>,
     pub max_steps: Option<u64>,
     /// the servo's gain in this stage, 1/s per unit relative stress error (None: the scene's
-    /// `loading.servo_gain`): a low target may need a lower gain than the rest of the run
-    #[serde(default)]
+    /// `loading.servo_gain`): a low target may need a lower gain than the rest of the run.
+    /// Left out of the scene's canonical form when unset, so that a scene without it keeps
+    /// the identity it had before the key existed (checkpoints made then still restart).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub servo_gain: Option<f64>,
 }
 
