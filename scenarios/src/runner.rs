@@ -13,7 +13,7 @@
 //! ends when its axis has strained by `strain`.
 
 use crate::checkpoint::{self, Checkpoint};
-use crate::scene::{RandomPack, Scene, SceneError, TimeSpec};
+use crate::scene::{Loading, RandomPack, Scene, SceneError, TimeSpec};
 use crate::stage::{Compact, Hold, Lateral, Stage};
 use engine::contact::HertzMindlin;
 use engine::measures::StateMeasures;
@@ -1490,6 +1490,15 @@ fn not_equilibrated(
             limits.servo_gain,
             limits.servo_gain / 5.0
         )
+    } else if m.coordination < 1.0 && limits.servo_gain < 0.1 * Loading::default().servo_gain {
+        let key = if limits.stage_gain { format!("stage[{number}].servo_gain") } else { "loading.servo_gain".into() };
+        format!(
+            "the pack is still a gas (coordination {:.2}): at {key} = {} the servo compacts the cell at only {} per second for a stress error of 100% (default gain {}) — raise it",
+            m.coordination,
+            limits.servo_gain,
+            limits.servo_gain,
+            Loading::default().servo_gain
+        )
     } else if m.coordination < 1.0 {
         format!(
             "the pack is a gas at this pressure (no load-bearing contact network: coordination {:.2}); a target this low may be a unit slip (pressures are Pa: 100 MPa is 100e6 or \"100 MPa\"), or start from a denser pack",
@@ -1641,6 +1650,15 @@ mod tests {
         let slow = advice_for(0.05, 6.5, 0.3, 0.0);
         assert!(slow.contains("keeps moving") && !slow.contains("time.safety"), "{slow}");
         let gas = advice_for(0.9999, 0.2, 0.3, 0.5);
-        assert!(gas.contains("gas"), "{gas}");
+        assert!(gas.contains("gas") && gas.contains("unit slip"), "{gas}");
+        // a gas because the servo barely moves (found by fuzzing: servo_gain = 0.0005 was told
+        // its target might be a unit slip)
+        let m = StateMeasures { unbalanced_force_ratio: f64::NAN, coordination: 0.0, ..Default::default() };
+        let limits =
+            EquilibriumLimits { band: 0.01, unbalanced_force: 0.01, safety: 0.15, servo_gain: 5e-4, stage_gain: false };
+        let slow = not_equilibrated(1, &Stage::hydrostatic(1e6), 2_000_000, &m, &limits, 1.0, &TargetSwings::default())
+            .to_string();
+        assert!(slow.contains("loading.servo_gain = 0.0005") && slow.contains("raise it"), "{slow}");
+        assert!(!slow.contains("unit slip"), "{slow}");
     }
 }
