@@ -292,6 +292,39 @@ pub fn bins(heights: DVec3, reach: f64, n: usize) -> [usize; 3] {
 mod tests {
     use super::*;
 
+    /// Uniform numbers in [0, 1) from a xorshift generator.
+    fn xorshift(mut s: u64) -> impl FnMut() -> f64 {
+        move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s % 1_000_000) as f64 / 1e6
+        }
+    }
+
+    /// Builds the list (skin 1e-5 m) and asserts it holds exactly the pairs a brute-force
+    /// search of every pair finds; returns their count.
+    fn build_and_compare_with_brute_force(cell: &PeriodicCell, pos: &[DVec3], rad: &[f64]) -> usize {
+        let n = pos.len();
+        let mut nl = NeighborList::new(1e-5);
+        let ids: Vec<u64> = (1..=n as u64).collect();
+        nl.build(cell, pos, rad, &ids, &CarriedHistory::default(), &[]);
+        let mut brute = 0;
+        for i in 0..n {
+            for j in i + 1..n {
+                let cut = rad[i] + rad[j] + 1e-5;
+                if cell.minimum_image(pos[i] - pos[j]).length_squared() < cut * cut {
+                    brute += 1;
+                    let (o, p) = if owns(n, i, j) { (i, j) } else { (j, i) };
+                    let range = nl.first[o] as usize..nl.first[o + 1] as usize;
+                    assert!(nl.partner[range].contains(&(p as u32)), "missing pair {i} {j}");
+                }
+            }
+        }
+        assert_eq!(nl.pairs(), brute);
+        brute
+    }
+
     /// A dense pack's bins are as fine as the reach allows (bins of its size were what the
     /// list was built with before the bound); a dilute one's stay within the bound, and the
     /// bound keeps bins no narrower than the reach.
@@ -312,13 +345,7 @@ mod tests {
     #[test]
     fn a_dilute_packs_list_matches_brute_force() {
         let cell = PeriodicCell::new(DVec3::ZERO, DVec3::splat(0.05));
-        let mut s = 777u64;
-        let mut rnd = || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            (s % 1_000_000) as f64 / 1e6
-        };
+        let mut rnd = xorshift(777);
         let n = 60;
         // clusters of grains near a few points, so that pairs exist at all
         let centres: Vec<DVec3> = (0..4).map(|_| DVec3::new(rnd(), rnd(), rnd()) * 0.05).collect();
@@ -326,55 +353,19 @@ mod tests {
         let rad: Vec<f64> = (0..n).map(|_| 1e-4 + 5e-5 * rnd()).collect();
         let b = bins(cell.perpendicular_heights(), 2.0 * 1.5e-4 + 1e-5, n);
         assert!(b.iter().product::<usize>() < (0.05f64 / 3.1e-4).powi(3) as usize / 1000, "{b:?}");
-        let mut nl = NeighborList::new(1e-5);
-        let ids: Vec<u64> = (1..=n as u64).collect();
-        nl.build(&cell, &pos, &rad, &ids, &CarriedHistory::default(), &[]);
-        let mut brute = 0;
-        for i in 0..n {
-            for j in i + 1..n {
-                let cut = rad[i] + rad[j] + 1e-5;
-                if cell.minimum_image(pos[i] - pos[j]).length_squared() < cut * cut {
-                    brute += 1;
-                    let (o, p) = if owns(n, i, j) { (i, j) } else { (j, i) };
-                    let range = nl.first[o] as usize..nl.first[o + 1] as usize;
-                    assert!(nl.partner[range].contains(&(p as u32)), "missing pair {i} {j}");
-                }
-            }
-        }
+        let brute = build_and_compare_with_brute_force(&cell, &pos, &rad);
         assert!(brute > 20, "{brute}");
-        assert_eq!(nl.pairs(), brute);
     }
 
     /// The list holds exactly the pairs a brute-force search finds, across periodic faces.
     #[test]
     fn list_matches_brute_force_with_periodic_images() {
         let cell = PeriodicCell::new(DVec3::ZERO, DVec3::splat(1e-3));
-        let mut s = 12345u64;
-        let mut rnd = || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            (s % 1_000_000) as f64 / 1e6
-        };
+        let mut rnd = xorshift(12345);
         let n = 400;
         let pos: Vec<DVec3> = (0..n).map(|_| DVec3::new(rnd(), rnd(), rnd()) * 1e-3).collect();
         let rad: Vec<f64> = (0..n).map(|_| 3e-5 + 2e-5 * rnd()).collect();
-        let mut nl = NeighborList::new(1e-5);
-        let ids: Vec<u64> = (1..=n as u64).collect();
-        nl.build(&cell, &pos, &rad, &ids, &CarriedHistory::default(), &[]);
-        let mut brute = 0;
-        for i in 0..n {
-            for j in i + 1..n {
-                let cut = rad[i] + rad[j] + 1e-5;
-                if cell.minimum_image(pos[i] - pos[j]).length_squared() < cut * cut {
-                    brute += 1;
-                    let (o, p) = if owns(n, i, j) { (i, j) } else { (j, i) };
-                    let range = nl.first[o] as usize..nl.first[o + 1] as usize;
-                    assert!(nl.partner[range].contains(&(p as u32)), "missing pair {i} {j}");
-                }
-            }
-        }
-        assert_eq!(nl.pairs(), brute);
+        build_and_compare_with_brute_force(&cell, &pos, &rad);
     }
 
     /// Every image code round-trips, and its shift is the image times the lengths.
