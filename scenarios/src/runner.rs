@@ -1384,7 +1384,7 @@ fn run_stage_to_equilibrium(
                 band,
                 unbalanced_force: ufr_limit,
                 safety: scene.time.safety,
-                servo_gain: equilibrium.servo_gain.unwrap_or(l.servo_gain),
+                servo_gain: progress.servo.as_ref().map_or(l.servo_gain, |s| s.gain),
                 stage_gain: equilibrium.servo_gain.is_some(),
             };
             return Err(not_equilibrated(number, stage, max_steps, &m, &limits, error, &progress.swings));
