@@ -118,22 +118,21 @@ impl Pack {
     /// The first pair of grains (in index order of the first) of which one has its centre
     /// inside the other — `|x_i − x_j| < max(R_i, R_j)`, minimum image, an overlap larger than
     /// the smaller radius — with their distance; None for a sphere pack. Binned in the cell's
-    /// fractional coordinates (bins at least `2 R_max` wide), so O(N).
+    /// fractional coordinates (bins at least `2 R_max` wide, as many as the neighbour search
+    /// would take: [`crate::neighbor::bins`]), so O(N).
     pub fn centre_inside_another(&self) -> Option<(usize, usize, f64)> {
         let r_max = self.radii.iter().copied().fold(0.0, f64::max);
-        let heights = self.cell.perpendicular_heights();
-        let bins = |h: f64| ((h / (2.0 * r_max)).floor() as usize).clamp(1, 1 << 10);
-        let m = [bins(heights.x), bins(heights.y), bins(heights.z)];
+        let m = crate::neighbor::bins(self.cell.perpendicular_heights(), 2.0 * r_max, self.positions.len());
         let bin_of = |p: DVec3| {
             let f = self.cell.fractional(self.cell.wrap(p) - self.cell.lo);
             let c = |v: f64, n: usize| ((v * n as f64).floor().max(0.0) as usize).min(n - 1);
             [c(f.x, m[0]), c(f.y, m[1]), c(f.z, m[2])]
         };
         let index = |b: [usize; 3]| (b[0] * m[1] + b[1]) * m[2] + b[2];
-        let mut grid: std::collections::HashMap<usize, Vec<usize>> = std::collections::HashMap::new();
+        let mut grid: Vec<Vec<usize>> = vec![Vec::new(); m[0] * m[1] * m[2]];
         let bin: Vec<[usize; 3]> = self.positions.iter().map(|p| bin_of(*p)).collect();
         for (i, b) in bin.iter().enumerate() {
-            grid.entry(index(*b)).or_default().push(i);
+            grid[index(*b)].push(i);
         }
         for (i, b) in bin.iter().enumerate() {
             let mut seen = Vec::with_capacity(27);
@@ -146,7 +145,7 @@ impl Pack {
                             continue;
                         }
                         seen.push(k);
-                        for &j in grid.get(&k).map(|v| v.as_slice()).unwrap_or(&[]) {
+                        for &j in &grid[k] {
                             if j <= i {
                                 continue;
                             }
