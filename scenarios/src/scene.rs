@@ -32,6 +32,16 @@ pub enum SceneError {
     Key { key: String, message: String },
 }
 
+/// A relative tolerance or ratio must lie in (0, 1): at 1 or above it accepts anything (a
+/// stress off by its whole target, net forces as large as the contact forces).
+pub(crate) fn relative_measure(key: &str, value: f64) -> Result<(), SceneError> {
+    if value > 0.0 && value < 1.0 {
+        Ok(())
+    } else {
+        Err(range(key, value, "0 < value < 1 (a relative measure)"))
+    }
+}
+
 pub(crate) fn range(key: &str, value: impl std::fmt::Display, range: &str) -> SceneError {
     SceneError::Range { key: key.into(), value: value.to_string(), range: range.into() }
 }
@@ -520,14 +530,10 @@ impl Scene {
                 return Err(range(k, v, "finite, > 0"));
             }
         }
-        // relative measures: at 1 or above they accept anything (a stress off by its whole
-        // target, net forces as large as the contact forces)
         for (k, v) in
             [("loading.unbalanced_force", l.unbalanced_force), ("loading.pressure_tolerance", l.pressure_tolerance)]
         {
-            if !(v > 0.0 && v < 1.0) {
-                return Err(range(k, v, "0 < value < 1 (a relative measure)"));
-            }
+            relative_measure(k, v)?;
         }
         if l.check_interval == 0 {
             return Err(range("loading.check_interval", 0, "≥ 1"));

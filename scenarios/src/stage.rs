@@ -17,7 +17,7 @@
 //!
 //! Stages are counted from 1 in error messages, as they appear in the file: `stage[2].pressure`.
 
-use crate::scene::{key_error, range, SceneError};
+use crate::scene::{key_error, range, relative_measure, SceneError};
 use crate::units::{value_from_toml, Dimension};
 use serde::{Deserialize, Serialize};
 
@@ -248,14 +248,11 @@ impl<'a> Fields<'a> {
         Ok(v)
     }
 
-    /// A relative tolerance or ratio: dimensionless, 0 < v < 1 (at 1 or above it accepts
-    /// anything: a stress off by its whole target, net forces as large as the contact forces).
+    /// A relative tolerance or ratio: dimensionless, 0 < v < 1 ([`relative_measure`]).
     fn below_one(&mut self, k: &'static str) -> Result<Option<f64>, SceneError> {
         let v = self.quantity(k, Dimension::Dimensionless)?;
         if let Some(x) = v {
-            if !(x > 0.0 && x < 1.0) {
-                return Err(range(&self.key(k), x, "0 < value < 1 (a relative measure)"));
-            }
+            relative_measure(&self.key(k), x)?;
         }
         Ok(v)
     }
