@@ -162,8 +162,13 @@ pub fn redraw_run_figure(dir: &Path) -> anyhow::Result<()> {
     if let Some(stage) = doc["stopped"]["stage"].as_u64() {
         title.push_str(&format!(", stopped in stage {stage}"));
     }
+    // the cemented states (runs before they were recorded have none: their figure is as it was)
+    let cemented: Vec<scenarios::CurvePoint> = doc["cement"]
+        .as_array()
+        .map(|c| c.iter().filter_map(|r| serde_json::from_value(r["state"].clone()).ok()).collect())
+        .unwrap_or_default();
     let out = dir.join("porosity_vs_pressure.png");
-    plot_compaction(&curve, doc["initial_porosity"].as_f64().unwrap_or(f64::NAN), &title, &out)?;
+    plot_compaction(&curve, &cemented, doc["initial_porosity"].as_f64().unwrap_or(f64::NAN), &title, &out)?;
     eprintln!("wrote {}", out.display());
     Ok(())
 }
@@ -184,17 +189,35 @@ fn ticks_125(lo: f64, hi: f64) -> Vec<f64> {
     t
 }
 
+/// The curve's points with the cemented states (`cemented`, each the state a cement stage
+/// left) among them, in stage order: a cement stage's point follows the curve's points of the
+/// stages before it.
+fn with_cemented_states<'a>(
+    curve: &'a [scenarios::CurvePoint],
+    cemented: &'a [scenarios::CurvePoint],
+) -> Vec<&'a scenarios::CurvePoint> {
+    let mut points: Vec<&scenarios::CurvePoint> = curve.iter().chain(cemented).collect();
+    // stable: the curve's own order is kept where stage numbers tie
+    points.sort_by_key(|c| c.stage);
+    points
+}
+
 /// The loading curve's key figure: porosity (left axis) and coordination (right axis) against
-/// pressure (log scale, MPa, ticks 1, 2, 5, 10, …), one marker per stage; when the run has
+/// pressure (log scale, MPa, ticks 1, 2, 5, 10, …), one marker per stage, the states that
+/// cement stages left (`cemented`) among them at their pressure — so that the coordination and
+/// the bonds jump where the cement set, marked by a dashed vertical line; when the run has
 /// bonds or crushing, a lower panel with the damage — the fraction of bonds broken and of
 /// grains crushed — against the same pressure. Written atomically.
 pub fn plot_compaction(
     curve: &[scenarios::CurvePoint],
+    cemented: &[scenarios::CurvePoint],
     initial_porosity: f64,
     title: &str,
     out: &Path,
 ) -> anyhow::Result<()> {
-    let curve: Vec<&scenarios::CurvePoint> = curve.iter().filter(|c| c.pressure > 0.0).collect();
+    let curve: Vec<&scenarios::CurvePoint> =
+        with_cemented_states(curve, cemented).into_iter().filter(|c| c.pressure > 0.0).collect();
+    let cement_pressures: Vec<f64> = cemented.iter().filter(|c| c.pressure > 0.0).map(|c| c.pressure / 1e6).collect();
     if curve.is_empty() {
         anyhow::bail!("no stage finished with a pressure: nothing to plot");
     }
@@ -254,6 +277,16 @@ pub fn plot_compaction(
                 .label(name)
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
             chart.draw_secondary_series(pts.iter().map(|&p| TriangleMarker::new(p, 5, color.filled())))?;
+        }
+        let (y_lo, y_hi) = (phi_lo - pad, phi_hi + pad);
+        for (k, &p) in cement_pressures.iter().enumerate() {
+            let grey = BLACK.mix(0.45);
+            let line =
+                chart.draw_series(DashedLineSeries::new(vec![(p, y_lo), (p, y_hi)], 6, 4, grey.stroke_width(1)))?;
+            if k == 0 {
+                line.label("cement set (coordination and bonds jump here)")
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], grey.stroke_width(1)));
+            }
         }
         draw_legend(&mut chart, SeriesLabelPosition::LowerLeft, 15.0)?;
         if damage {
@@ -447,4 +480,53 @@ pub fn plot_moduli(records: &[scenarios::runner::ModuliRecord], title: &str, out
         root.present()?;
         Ok(())
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn point(stage: usize, kind: &str) -> scenarios::CurvePoint {
+        scenarios::CurvePoint {
+            stage,
+            kind: kind.into(),
+            target_pressure: None,
+            pressure: 1e6 * stage as f64,
+            porosity: 0.4,
+            coordination: 4.0,
+            mechanical_coordination: 4.0,
+            stress: [[0.0; 3]; 3],
+            deviatoric_ratio: 0.0,
+            unbalanced_force_ratio: None,
+            kinetic_energy: 0.0,
+            elastic_energy: 0.0,
+            contacts: 0,
+            bonds: 0,
+            broken_bonds: 0,
+            cracked_bonds: 0,
+            crushed_grains: 0,
+            crushed_fraction: 0.0,
+            fragments: 0,
+            particles: 1,
+            steps: 0,
+            time: 0.0,
+            equilibrated: true,
+            converged: true,
+        }
+    }
+
+    /// A cement stage's state sits after the stage ends before it and before those after it,
+    /// also when a scene cements several times (snapshot/restore between them).
+    #[test]
+    fn cemented_states_fall_between_the_stages_around_them() {
+        let curve = [point(1, "compact"), point(2, "compact"), point(5, "compact"), point(8, "compact")];
+        let cemented = [point(3, "cement"), point(6, "cement")];
+        let merged: Vec<(usize, &str)> =
+            with_cemented_states(&curve, &cemented).iter().map(|c| (c.stage, c.kind.as_str())).collect();
+        assert_eq!(
+            merged,
+            [(1, "compact"), (2, "compact"), (3, "cement"), (5, "compact"), (6, "cement"), (8, "compact")]
+        );
+        assert_eq!(with_cemented_states(&curve, &[]).len(), curve.len());
+    }
 }

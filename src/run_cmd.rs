@@ -546,8 +546,11 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         failures.push(format!("the trajectory {} is incomplete: {e:#}", traj.display()));
     }
     let title = format!("{} ({} particles, seed {})", effective.scene.name, summary.particles, summary.seed);
+    let cemented: Vec<scenarios::CurvePoint> = summary.cementation.iter().filter_map(|c| c.state.clone()).collect();
     if summary.curve.iter().any(|c| c.pressure > 0.0) {
-        if let Err(e) = crate::plot::plot_compaction(&summary.curve, summary.initial_porosity, &title, &figure) {
+        if let Err(e) =
+            crate::plot::plot_compaction(&summary.curve, &cemented, summary.initial_porosity, &title, &figure)
+        {
             failures.push(format!("cannot write the figure {}: {e:#}", figure.display()));
         }
     }

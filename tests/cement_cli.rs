@@ -70,6 +70,17 @@ fn a_cemented_run_is_bit_identical_across_threads_and_a_restart() {
             (report["cement_volume_requested"].as_f64().unwrap(), report["cement_volume_deposited"].as_f64().unwrap());
         assert!((dep / req - 1.0).abs() < 1e-6, "{req} vs {dep}");
         let curve = s["curve"].as_array().unwrap();
+        // the cemented state: the pack the cement stage left, every bond intact, at the
+        // pressure of the stage end before it, with the bonded pairs counted as its contacts
+        let cemented = &s["cement"][0]["state"];
+        let stage = cemented["stage"].as_u64().unwrap();
+        let before = curve.iter().filter(|c| c["stage"].as_u64().unwrap() < stage).last().unwrap();
+        assert_eq!(cemented["kind"], "cement", "{cemented}");
+        assert_eq!((cemented["bonds"].as_u64(), cemented["broken_bonds"].as_u64()), (Some(formed), Some(0)));
+        assert_eq!(cemented["porosity"], before["porosity"], "cementation moves no grain");
+        assert!(cemented["contacts"].as_u64().unwrap() >= formed.max(before["contacts"].as_u64().unwrap()));
+        assert!(cemented["coordination"].as_f64().unwrap() > before["coordination"].as_f64().unwrap());
+        assert!((cemented["pressure"].as_f64().unwrap() / before["pressure"].as_f64().unwrap() - 1.0).abs() < 1e-3);
         let last = curve.last().unwrap();
         assert!(last["broken_bonds"].as_u64().unwrap() > 0, "bonds should break under further loading");
         assert!(last["bonds"].as_u64().unwrap() + last["broken_bonds"].as_u64().unwrap() == formed);

@@ -430,6 +430,11 @@ pub struct CementRecord {
     /// the table file used (fidelity "table")
     pub table: Option<String>,
     pub report: engine::cementation::CementReport,
+    /// the pack just cemented, measured as a curve point is (kind "cement"): where the curve's
+    /// coordination and bond counts jump; not a point of `curve`, which holds the ends of the
+    /// loading stages (absent from checkpoints written before it was recorded)
+    #[serde(default)]
+    pub state: Option<CurvePoint>,
 }
 
 /// Where contact-law tables are kept: `CEMDEM_TABLE_DIR`, else `$XDG_CACHE_HOME/cemdem/tables`,
@@ -536,6 +541,7 @@ fn cement_stage(
     }
     let sim = &state.sim;
     let m = sim.measures();
+    let point = measured_point(state, number, &scene.stages[state.stage], &m, true, true);
     observer.stage_end_frame(sim, &m);
     observer.stage(
         sim,
@@ -561,6 +567,7 @@ fn cement_stage(
         strength_source: c.strength_source.clone(),
         table: table.map(|t| t.1.display().to_string()),
         report,
+        state: Some(point),
     })
 }
 
