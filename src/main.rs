@@ -227,7 +227,7 @@ The crushing onset is the lowest curve pressure at which at least 1% of the orig
         #[arg(long)]
         no_run: bool,
     },
-    /// Redraw a run's key figure (DIR/porosity_vs_pressure.png) from its DIR/summary.json.
+    /// Redraw a run's key figure (DIR/porosity_vs_pressure.png, and DIR/stress_strain.png for strain stages) from its DIR/summary.json.
     Figure {
         /// Output directory of `cemdem run`
         dir: PathBuf,

@@ -170,6 +170,13 @@ pub fn redraw_run_figure(dir: &Path) -> anyhow::Result<()> {
     let out = dir.join("porosity_vs_pressure.png");
     plot_compaction(&curve, &cemented, doc["initial_porosity"].as_f64().unwrap_or(f64::NAN), &title, &out)?;
     eprintln!("wrote {}", out.display());
+    let paths: Vec<scenarios::runner::StrainPath> =
+        serde_json::from_value(doc["strain_paths"].clone()).unwrap_or_default();
+    if !paths.is_empty() {
+        let out = dir.join(crate::run_cmd::STRAIN_FIGURE);
+        plot_strain_paths(&paths, &title, &out)?;
+        eprintln!("wrote {}", out.display());
+    }
     Ok(())
 }
 
@@ -317,6 +324,82 @@ pub fn plot_compaction(
             lower.draw_series(pts.iter().map(|&p| Circle::new(p, 4, red.filled())))?;
             draw_legend(&mut lower, SeriesLabelPosition::UpperLeft, 15.0)?;
         }
+        root.present()?;
+        Ok(())
+    })
+}
+
+/// The strain stages' stress–strain paths, as a triaxial or oedometric test is read, in the
+/// geomechanics convention (compression positive): the deviatoric stress q = σa − σr (MPa, above) and
+/// the volumetric strain (%, below) against the axial strain (%), one line per strain stage.
+/// Written atomically.
+pub fn plot_strain_paths(paths: &[scenarios::runner::StrainPath], title: &str, out: &Path) -> anyhow::Result<()> {
+    // per stage: its name, and (axial strain %, q MPa, volumetric strain %) per point
+    type Line = (String, Vec<(f64, f64, Option<f64>)>);
+    let lines: Vec<Line> = paths
+        .iter()
+        .map(|p| {
+            let name = format!("stage {}: {} along {}", p.stage, p.lateral, p.axis);
+            let pts = p
+                .points
+                .iter()
+                .map(|q| (-100.0 * q.axial_strain, q.deviatoric_stress / 1e6, q.volumetric_strain.map(|e| -100.0 * e)))
+                .collect();
+            (name, pts)
+        })
+        .collect();
+    let all = || lines.iter().flat_map(|(_, p)| p.iter());
+    if all().next().is_none() {
+        anyhow::bail!("no strain stage has a path: nothing to plot");
+    }
+    register_fonts();
+    let range = |v: &mut dyn Iterator<Item = f64>| {
+        let (lo, hi) = v.fold((0.0f64, 0.0f64), |(a, b), x| (a.min(x), b.max(x)));
+        let pad = 0.05 * (hi - lo).max(1e-9);
+        (lo - pad)..(hi + pad)
+    };
+    let xr = range(&mut all().map(|p| p.0));
+    let qr = range(&mut all().map(|p| p.1));
+    let vr = range(&mut all().filter_map(|p| p.2));
+    let colors = [RGBColor(40, 100, 200), RGBColor(200, 60, 40), RGBColor(40, 150, 60), RGBColor(150, 60, 170)];
+    crate::output::atomic::write_via_path(out, |tmp| {
+        let root = BitMapBackend::new(tmp, (1000, 900)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let (top, bottom) = root.split_vertically(470);
+        let mut q_chart = ChartBuilder::on(&top)
+            .caption(format!("{title}: stress–strain"), ("sans-serif", 22))
+            .margin(15)
+            .x_label_area_size(50)
+            .y_label_area_size(80)
+            .build_cartesian_2d(xr.clone(), qr)?;
+        q_chart
+            .configure_mesh()
+            .x_desc("axial strain (%), shortening positive")
+            .y_desc("deviatoric stress q = σa − σr (MPa)")
+            .label_style(("sans-serif", 16))
+            .draw()?;
+        let mut v_chart = ChartBuilder::on(&bottom)
+            .margin(15)
+            .x_label_area_size(50)
+            .y_label_area_size(80)
+            .build_cartesian_2d(xr, vr)?;
+        v_chart
+            .configure_mesh()
+            .x_desc("axial strain (%), shortening positive")
+            .y_desc("volumetric strain (%), compaction positive")
+            .label_style(("sans-serif", 16))
+            .draw()?;
+        for (k, (name, pts)) in lines.iter().enumerate() {
+            let c = colors[k % colors.len()];
+            let q: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.1)).collect();
+            q_chart
+                .draw_series(LineSeries::new(q, c.stroke_width(2)))?
+                .label(name.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            let v: Vec<(f64, f64)> = pts.iter().filter_map(|p| Some((p.0, p.2?))).collect();
+            v_chart.draw_series(LineSeries::new(v, c.stroke_width(2)))?;
+        }
+        draw_legend(&mut q_chart, SeriesLabelPosition::LowerRight, 15.0)?;
         root.present()?;
         Ok(())
     })

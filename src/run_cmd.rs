@@ -239,6 +239,9 @@ pub const PARTIAL_SUMMARY_FILE: &str = "partial_summary.json";
 /// The moduli figure of a run with probe stages.
 const MODULI_FIGURE: &str = "moduli_vs_cement.png";
 
+/// The stress–strain figure of a run with strain stages.
+pub const STRAIN_FIGURE: &str = "stress_strain.png";
+
 /// The process' Ctrl-C flag, its handler installed on first use: the first Ctrl-C (SIGINT,
 /// SIGTERM, SIGHUP) asks every run to stop at its next servo check with a checkpoint of that state
 /// (exit 130), a second one quits at once.
@@ -312,6 +315,7 @@ fn summary_doc(c: &SummaryContext, summary: &runner::RunSummary) -> serde_json::
         "crushing": crushing_report(c.effective, summary),
         "crush_events": summary.crush_events,
         "moduli": summary.moduli,
+        "strain_paths": summary.strain_paths,
     })
 }
 
@@ -398,6 +402,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         a.out.join(PARTIAL_SUMMARY_FILE),
         figure.clone(),
         a.out.join(MODULI_FIGURE),
+        a.out.join(STRAIN_FIGURE),
         a.out.join(runner::CHECKPOINT_FILE),
     ])?;
     let seed = effective.scene.seed;
@@ -421,7 +426,13 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     }
     // this run replaces the directory's trajectory: what described an earlier run goes with it
     // (a summary left beside a new trajectory would pass for this run's)
-    for stale in [&summary_path, &a.out.join(PARTIAL_SUMMARY_FILE), &figure, &a.out.join(MODULI_FIGURE)] {
+    for stale in [
+        &summary_path,
+        &a.out.join(PARTIAL_SUMMARY_FILE),
+        &figure,
+        &a.out.join(MODULI_FIGURE),
+        &a.out.join(STRAIN_FIGURE),
+    ] {
         if stale.is_file() {
             std::fs::remove_file(stale).map_err(|e| anyhow::anyhow!("cannot replace {}: {e}", stale.display()))?;
         }
@@ -547,17 +558,29 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     }
     let title = format!("{} ({} particles, seed {})", effective.scene.name, summary.particles, summary.seed);
     let cemented: Vec<scenarios::CurvePoint> = summary.cementation.iter().filter_map(|c| c.state.clone()).collect();
-    if summary.curve.iter().any(|c| c.pressure > 0.0) {
-        if let Err(e) =
-            crate::plot::plot_compaction(&summary.curve, &cemented, summary.initial_porosity, &title, &figure)
-        {
-            failures.push(format!("cannot write the figure {}: {e:#}", figure.display()));
-        }
-    }
+    // the figures this run has data for, each written or its failure noted
+    let mut written = vec![summary_path.display().to_string(), traj.display().to_string()];
     let moduli_figure = a.out.join(MODULI_FIGURE);
-    if !summary.moduli.is_empty() {
-        if let Err(e) = crate::plot::plot_moduli(&summary.moduli, &title, &moduli_figure) {
-            failures.push(format!("cannot write the figure {}: {e:#}", moduli_figure.display()));
+    let strain_figure = a.out.join(STRAIN_FIGURE);
+    type Figure<'a> = (&'a Path, bool, &'a dyn Fn() -> anyhow::Result<()>);
+    let figures: [Figure; 3] = [
+        (&figure, summary.curve.iter().any(|c| c.pressure > 0.0), &|| {
+            crate::plot::plot_compaction(&summary.curve, &cemented, summary.initial_porosity, &title, &figure)
+        }),
+        (&moduli_figure, !summary.moduli.is_empty(), &|| {
+            crate::plot::plot_moduli(&summary.moduli, &title, &moduli_figure)
+        }),
+        (&strain_figure, !summary.strain_paths.is_empty(), &|| {
+            crate::plot::plot_strain_paths(&summary.strain_paths, &title, &strain_figure)
+        }),
+    ];
+    for (path, has_data, draw) in figures {
+        if !has_data {
+            continue;
+        }
+        match draw() {
+            Ok(()) => written.push(path.display().to_string()),
+            Err(e) => failures.push(format!("cannot write the figure {}: {e:#}", path.display())),
         }
     }
     #[cfg(feature = "viewer")]
@@ -570,7 +593,8 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
         eprintln!("warning: the Rerun stream failed ({e}); the run, its summary and its MCAP trajectory are complete");
     }
     if !a.quiet {
-        eprintln!("wrote {}, {} and {}", summary_path.display(), traj.display(), figure.display());
+        let last = written.pop().expect("the summary at least");
+        eprintln!("wrote {} and {last}", written.join(", "));
     }
     if !failures.is_empty() {
         anyhow::bail!("the run completed and {} is written, but: {}", summary_path.display(), failures.join("; "));

@@ -74,7 +74,7 @@ fn a_cemented_run_is_bit_identical_across_threads_and_a_restart() {
         // pressure of the stage end before it, with the bonded pairs counted as its contacts
         let cemented = &s["cement"][0]["state"];
         let stage = cemented["stage"].as_u64().unwrap();
-        let before = curve.iter().filter(|c| c["stage"].as_u64().unwrap() < stage).last().unwrap();
+        let before = curve.iter().rfind(|c| c["stage"].as_u64().unwrap() < stage).unwrap();
         assert_eq!(cemented["kind"], "cement", "{cemented}");
         assert_eq!((cemented["bonds"].as_u64(), cemented["broken_bonds"].as_u64()), (Some(formed), Some(0)));
         assert_eq!(cemented["porosity"], before["porosity"], "cementation moves no grain");

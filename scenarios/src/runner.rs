@@ -81,6 +81,48 @@ pub struct CurvePoint {
     pub converged: bool,
 }
 
+/// Samples of a strain stage's path (see [`StrainPath`]): one every `1/STRAIN_PATH_POINTS` of
+/// its strain, at the first servo check past it, and its end.
+pub const STRAIN_PATH_POINTS: usize = 100;
+
+/// A strain stage's stress–strain path: what a triaxial or oedometric test is read by
+/// (deviatoric stress and volumetric strain against axial strain).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StrainPath {
+    /// stage number, counted from 1
+    pub stage: usize,
+    /// the strained axis: "x", "y" or "z"
+    pub axis: String,
+    /// "oedometric" (lateral strain held at zero) or "triaxial" (lateral stress held)
+    pub lateral: String,
+    /// in order of strain; the last is the stage's end (its curve point)
+    pub points: Vec<StrainPathPoint>,
+}
+
+/// One state on a strain stage's path. Strains are the cell's, from the stage's start,
+/// extension positive (as the scene's `strain`); stresses compression positive, as the curve's.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StrainPathPoint {
+    pub step: u64,
+    /// engineering strain of the strained axis: `(L − L0)/L0`
+    pub axial_strain: f64,
+    /// `(V − V0)/V0` of the cell (null: the stage resumed from a checkpoint that did not
+    /// record `V0`)
+    pub volumetric_strain: Option<f64>,
+    /// σxx, σyy, σzz, Pa
+    pub stress: [f64; 3],
+    /// mean stress p, Pa
+    pub pressure: f64,
+    /// the triaxial test's q = σa − σr, Pa: the axial stress less the mean of the two lateral
+    /// ones (signed: negative while the axis carries less than its sides)
+    pub deviatoric_stress: f64,
+    pub porosity: f64,
+    pub coordination: f64,
+    /// intact bonds, and bonds broken so far
+    pub bonds: usize,
+    pub broken_bonds: usize,
+}
+
 /// Wall time and step timers of one stage (not part of the curve: they differ run to run).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct StageTimer {
@@ -119,6 +161,8 @@ pub struct RunSummary {
     /// wall time of the crushing checks, s
     pub crushing_seconds: f64,
     pub moduli: Vec<ModuliRecord>,
+    /// the strain stages' stress–strain paths
+    pub strain_paths: Vec<StrainPath>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -209,6 +253,12 @@ pub struct StageProgress {
     /// stage that never settles; it steers nothing)
     #[serde(default)]
     pub swings: TargetSwings,
+    /// strain stages: the cell's volume at the start, m³
+    #[serde(default)]
+    pub cell_volume: Option<f64>,
+    /// strain stages: the path sampled so far
+    #[serde(default)]
+    pub path: Vec<StrainPathPoint>,
 }
 
 /// The servo's overshoots in a stage: each time the mean stress goes from more than the
@@ -308,6 +358,9 @@ pub struct RunState {
     /// what each probe stage measured
     #[serde(default)]
     pub moduli: Vec<ModuliRecord>,
+    /// the finished strain stages' paths
+    #[serde(default)]
+    pub strain_paths: Vec<StrainPath>,
 }
 
 /// The cement a pack carries: the fraction of the pore volume it was given (summed over the
@@ -645,6 +698,7 @@ pub fn initial_state(scene: &Scene) -> Result<RunState, RunError> {
         pack_cement: None,
         snapshots: Vec::new(),
         moduli: Vec::new(),
+        strain_paths: Vec::new(),
     })
     .map(|mut s| {
         s.initial_grains = s.sim.particles.len();
@@ -990,6 +1044,7 @@ fn summary_of(scene: &Scene, state: &RunState) -> RunSummary {
         fines_volume: sim.fines_volume,
         crushing_seconds: state.crushing_seconds,
         moduli: state.moduli.clone(),
+        strain_paths: state.strain_paths.clone(),
     }
 }
 
@@ -1308,6 +1363,8 @@ fn run_stage_to_equilibrium(
             },
             last_crush_step: None,
             swings: TargetSwings::default(),
+            cell_volume: matches!(stage, Stage::Strain(_)).then(|| sim.cell.volume()),
+            path: Vec::new(),
         });
     }
     let l = &scene.loading;
@@ -1348,13 +1405,17 @@ fn run_stage_to_equilibrium(
             progress.swings.record((pressure - target) / target.abs(), band);
         }
         let progress = &*progress;
+        let mut sample = None;
         let in_stage = sim.step_count - progress.start_step.max(progress.last_crush_step.unwrap_or(0));
         let (done, error) = match (stage, &progress.servo) {
             (Stage::Strain(s), Some(servo)) => {
                 sim.strain_rate = servo.velocity_gradient(&stress);
                 let l0 = progress.axis_length.expect("strain stages record their axis");
                 let strained = (sim.cell.lengths()[s.axis] - l0) / l0;
-                (strained.abs() >= s.strain.abs(), 0.0)
+                let done = strained.abs() >= s.strain.abs();
+                let next_sample = progress.path.len() as f64 * s.strain.abs() / STRAIN_PATH_POINTS as f64;
+                sample = (!done && strained.abs() >= next_sample).then(|| path_point(sim, progress, s.axis));
+                (done, 0.0)
             }
             (_, servo) => {
                 let error = match servo {
@@ -1377,6 +1438,22 @@ fn run_stage_to_equilibrium(
             if crush_check(state, ctx, observer)? {
                 continue;
             }
+            if let Stage::Strain(s) = stage {
+                let progress = state.progress.as_mut().expect("set above");
+                let end = path_point(&state.sim, progress, s.axis);
+                let mut points = std::mem::take(&mut progress.path);
+                points.push(end);
+                state.strain_paths.push(StrainPath {
+                    stage: number,
+                    axis: ["x", "y", "z"][s.axis].into(),
+                    lateral: match s.lateral {
+                        Lateral::Oedometric => "oedometric",
+                        Lateral::Triaxial => "triaxial",
+                    }
+                    .into(),
+                    points,
+                });
+            }
             return Ok(finish_stage(state, stage, number, ufr_limit, true, observer));
         }
         if in_stage >= max_steps {
@@ -1396,6 +1473,9 @@ fn run_stage_to_equilibrium(
             };
             return Err(not_equilibrated(number, stage, max_steps, &m, &limits, error, &progress.swings));
         }
+        if let Some(point) = sample {
+            state.progress.as_mut().expect("set above").path.push(point);
+        }
         if let Some(every) = ctx.options.checkpoint_every {
             if state.sim.step_count >= state.last_checkpoint_step + every {
                 ctx.save(state, CHECKPOINT_FILE)?;
@@ -1407,6 +1487,27 @@ fn run_stage_to_equilibrium(
             ctx.save(state, CHECKPOINT_FILE)?;
             return Err(ctx.interruption(state));
         }
+    }
+}
+
+/// A strain stage's state now, as a point of its path (the last step must have been
+/// recorded: a servo check's).
+fn path_point(sim: &Simulation, progress: &StageProgress, axis: usize) -> StrainPathPoint {
+    let l0 = progress.axis_length.expect("strain stages record their axis");
+    let m = sim.measures();
+    let normal = [m.stress[0][0], m.stress[1][1], m.stress[2][2]];
+    let lateral = (normal.iter().sum::<f64>() - normal[axis]) / 2.0;
+    StrainPathPoint {
+        step: sim.step_count,
+        axial_strain: (sim.cell.lengths()[axis] - l0) / l0,
+        volumetric_strain: progress.cell_volume.map(|v0| (sim.cell.volume() - v0) / v0),
+        stress: normal,
+        pressure: m.pressure,
+        deviatoric_stress: normal[axis] - lateral,
+        porosity: m.porosity,
+        coordination: m.coordination,
+        bonds: m.bonds,
+        broken_bonds: m.broken_bonds,
     }
 }
 

@@ -1,0 +1,132 @@
+//! Strain stages: an oedometric and a triaxial test strain their axis as asked, hold their
+//! lateral condition, and record the stress–strain path a test is read by, consistent with the
+//! cell and the porosity and continued bit for bit from a mid-stage checkpoint.
+
+use engine::observer::Observer;
+use scenarios::runner::{self, RunOptions, StrainPath};
+use scenarios::{checkpoint, Overrides, Scene};
+use std::path::PathBuf;
+
+const SCENE: &str = r#"
+[scene]
+name = "strain-paths"
+seed = 3
+[material]
+bulk_modulus = 49.9e9
+shear_modulus = 26.2e9
+density = 2500.0
+friction = 0.5
+[pack]
+particles = 200
+radius_min = 1e-4
+radius_max = 1.5e-4
+[[stage]]
+kind = "compact"
+pressure = 10e6
+[[stage]]
+kind = "strain"
+axis = "z"
+strain = -0.004
+rate = 5.0
+lateral = "oedometric"
+[[stage]]
+kind = "strain"
+axis = "x"
+strain = -0.006
+rate = 5.0
+lateral = "triaxial"
+[output]
+frame_interval = 100000
+"#;
+
+/// Copies `checkpoint.ckpt` (the last of those written every 10 servo checks) on the 200th
+/// servo check of stage 3, when part of its path is sampled.
+struct Grab {
+    dir: PathBuf,
+    checks: usize,
+    copied: Option<PathBuf>,
+}
+
+impl Observer for Grab {
+    fn progress(&mut self, stage: usize, _pressure: f64, _steps: u64) {
+        if stage == 3 {
+            self.checks += 1;
+            if self.checks == 200 {
+                let to = self.dir.join("mid.ckpt");
+                std::fs::copy(self.dir.join(runner::CHECKPOINT_FILE), &to).unwrap();
+                self.copied = Some(to);
+            }
+        }
+    }
+}
+
+fn check_path(path: &StrainPath, target: f64, axis: usize, start_porosity: f64, end: &scenarios::CurvePoint) {
+    let pts = &path.points;
+    assert!(pts.len() > runner::STRAIN_PATH_POINTS / 2, "{} points", pts.len());
+    // sampled in order of strain, and ending at the target (within a servo check's increment)
+    assert!(pts.windows(2).all(|w| w[1].axial_strain.abs() >= w[0].axial_strain.abs()));
+    assert!(pts[0].axial_strain.abs() < 0.02 * target.abs(), "{}", pts[0].axial_strain);
+    let last = pts.last().unwrap();
+    assert!(last.axial_strain.abs() >= target.abs() && last.axial_strain.abs() < 1.02 * target.abs());
+    // the last point is the stage's end: the curve point's state
+    assert_eq!(last.step, end.steps);
+    assert_eq!(last.stress, [end.stress[0][0], end.stress[1][1], end.stress[2][2]]);
+    assert_eq!(last.porosity, end.porosity);
+    for p in pts {
+        // the cell's volume change against the porosity's: the grains' volume is fixed, so
+        // (1 − φ0)/(1 − φ) = V/V0
+        let from_porosity = (1.0 - start_porosity) / (1.0 - p.porosity) - 1.0;
+        let v = p.volumetric_strain.expect("recorded from the stage's start");
+        assert!((v - from_porosity).abs() < 1e-12, "{v} vs {from_porosity}");
+        let lateral = (p.stress.iter().sum::<f64>() - p.stress[axis]) / 2.0;
+        assert!((p.deviatoric_stress - (p.stress[axis] - lateral)).abs() <= 1e-9 * p.pressure.abs());
+    }
+}
+
+#[test]
+fn strain_stages_record_their_stress_strain_path() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = Scene::from_toml(SCENE, "strain-paths").unwrap();
+    let options = RunOptions {
+        checkpoint_dir: Some(dir.path().to_path_buf()),
+        checkpoint_every: Some(200),
+        ..Default::default()
+    };
+    let mut grab = Grab { dir: dir.path().to_path_buf(), checks: 0, copied: None };
+    let whole = runner::run(&scene, Overrides::default(), &options, &mut grab).unwrap();
+    let [compacted, oedometric, triaxial] = &whole.curve[..] else { panic!("three stage ends: {:?}", whole.curve) };
+    let [oedo, tri] = &whole.strain_paths[..] else { panic!("two paths") };
+    assert_eq!((oedo.stage, oedo.axis.as_str(), oedo.lateral.as_str()), (2, "z", "oedometric"));
+    assert_eq!((tri.stage, tri.axis.as_str(), tri.lateral.as_str()), (3, "x", "triaxial"));
+    check_path(oedo, -0.004, 2, compacted.porosity, oedometric);
+    check_path(tri, -0.006, 0, oedometric.porosity, triaxial);
+    // oedometric: the sides do not move, so the volume changes as the axis does
+    for p in &oedo.points {
+        assert!((p.volumetric_strain.unwrap() - p.axial_strain).abs() < 1e-12, "{p:?}");
+    }
+    // shortening a confined pack loads its axis: q grows by more than the start's anisotropy
+    let q = |p: &StrainPath, k: usize| p.points[k].deviatoric_stress;
+    assert!(q(oedo, oedo.points.len() - 1) > q(oedo, 0) + 0.1 * compacted.pressure);
+    assert!(q(tri, tri.points.len() - 1) > q(tri, 0) + 0.1 * compacted.pressure);
+    // triaxial: each side is servoed to the mean lateral stress the stage started at (the
+    // oedometric stage left them unequal) and, once there, held within the scene's stress
+    // tolerance (`loading.pressure_tolerance`, 1%)
+    let start = &oedometric.stress;
+    let held = (start[1][1] + start[2][2]) / 2.0;
+    let band = scene.loading.pressure_tolerance;
+    for p in &tri.points[tri.points.len() / 10..] {
+        for side in [p.stress[1], p.stress[2]] {
+            assert!((side / held - 1.0).abs() < band, "lateral {side} against {held}");
+        }
+    }
+    // a restart in the middle of the triaxial stage records the same path, to the bit
+    let mid = checkpoint::read(grab.copied.as_ref().unwrap()).unwrap();
+    assert_eq!(mid.state.stage, 2, "taken during stage 3");
+    let sampled = mid.state.progress.as_ref().expect("in the middle of the stage").path.len();
+    assert!(sampled > 1 && sampled < tri.points.len() / 2, "with part of the path: {sampled} points");
+    let again = tempfile::tempdir().unwrap();
+    let options = RunOptions { checkpoint_dir: Some(again.path().to_path_buf()), ..Default::default() };
+    let resumed = runner::resume(&scene, mid, &options, &mut engine::observer::NullObserver).unwrap();
+    assert_eq!(whole.strain_paths, resumed.strain_paths);
+    assert_eq!(whole.curve, resumed.curve);
+}
