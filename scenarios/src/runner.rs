@@ -180,7 +180,7 @@ pub enum RunError {
     /// compaction narrowed the periodic cell below twice the pair cutoff
     #[error("pack too small for its periodic cell: {0}")]
     PackTooSmall(String),
-    #[error("stage {stage} ({kind}, target {target}) did not reach equilibrium within {steps} steps: pressure {pressure:e} Pa, unbalanced-force ratio {}, coordination {coordination:.2}; {advice}", ratio_text(*.ufr))]
+    #[error("stage {stage} ({kind}, target {target}) did not reach equilibrium within {steps} steps: pressure {pressure:.4e} Pa, unbalanced-force ratio {}, coordination {coordination:.2}; {advice}", ratio_text(*.ufr))]
     NotEquilibrated {
         stage: usize,
         kind: String,
@@ -191,6 +191,9 @@ pub enum RunError {
         coordination: f64,
         advice: String,
     },
+    /// a strain stage that cannot strain its axis as far as asked within its step budget
+    #[error("stage {stage} (strain): {message}")]
+    StrainNotReached { stage: usize, message: String },
     #[error("cannot write checkpoint {path}: {source}")]
     Checkpoint { path: String, source: std::io::Error },
     #[error("contact-law table: {0}")]
@@ -745,7 +748,7 @@ impl RunError {
             RunError::Unstable(_) => "unstable",
             RunError::PackTooSmall(_) => "pack_too_small",
             RunError::Crushing(_) => "crushing",
-            RunError::NotEquilibrated { .. } => "not_equilibrated",
+            RunError::NotEquilibrated { .. } | RunError::StrainNotReached { .. } => "not_equilibrated",
             RunError::Checkpoint { .. } => "checkpoint",
             RunError::Table(_) => "table",
             RunError::Cement { .. } => "cement",
@@ -1376,6 +1379,17 @@ fn run_stage_to_equilibrium(
     let ufr_limit = equilibrium.unbalanced_force.unwrap_or(l.unbalanced_force);
     let band = equilibrium.pressure_tolerance.unwrap_or(l.pressure_tolerance);
     let max_steps = equilibrium.max_steps.unwrap_or(l.max_steps_per_stage);
+    if let Stage::Strain(s) = stage {
+        let progress = state.progress.as_ref().expect("set above");
+        let done = state.sim.step_count - progress.start_step;
+        // at its start, or resumed: the steps still needed at the current time step
+        let l0 = progress.axis_length.expect("strain stages record their axis");
+        let strained = (state.sim.cell.lengths()[s.axis] - l0) / l0;
+        let needed = strain_steps(s, strained, state.sim.dt);
+        if done as f64 + needed > max_steps as f64 {
+            return Err(strain_not_reached(number, s, strained, done, max_steps, state.sim.dt));
+        }
+    }
     let frame_interval = scene.output.frame_interval;
     loop {
         let sim = &mut state.sim;
@@ -1457,6 +1471,11 @@ fn run_stage_to_equilibrium(
             return Ok(finish_stage(state, stage, number, ufr_limit, true, observer));
         }
         if in_stage >= max_steps {
+            if let Stage::Strain(s) = stage {
+                let l0 = progress.axis_length.expect("strain stages record their axis");
+                let strained = (sim.cell.lengths()[s.axis] - l0) / l0;
+                return Err(strain_not_reached(number, s, strained, in_stage, max_steps, sim.dt));
+            }
             let m = sim.measures();
             if !matches!(stage, Stage::Strain(_)) && error <= band && m.unbalanced_force_ratio < ufr_limit {
                 if crush_check(state, ctx, observer)? {
@@ -1487,6 +1506,39 @@ fn run_stage_to_equilibrium(
             ctx.save(state, CHECKPOINT_FILE)?;
             return Err(ctx.interruption(state));
         }
+    }
+}
+
+/// Steps a strain stage still needs to go from `strained` to its `strain` at time step `dt`:
+/// the servo strains the axis at a constant rate of its current length, `L = L0 e^{±rate t}`.
+fn strain_steps(s: &crate::stage::Strain, strained: f64, dt: f64) -> f64 {
+    let time = ((1.0 + s.strain) / (1.0 + strained)).ln().abs() / s.rate;
+    time / dt
+}
+
+/// A strain stage whose strain does not fit its step budget: what it needs, and what to change.
+fn strain_not_reached(
+    number: usize,
+    s: &crate::stage::Strain,
+    strained: f64,
+    steps: u64,
+    max_steps: u64,
+    dt: f64,
+) -> RunError {
+    let total = steps as f64 + strain_steps(s, strained, dt);
+    let progress = if steps == 0 {
+        "at its start".to_string()
+    } else {
+        format!("after {steps} steps, its axis strained by {strained:.4e},")
+    };
+    RunError::StrainNotReached {
+        stage: number,
+        message: format!(
+            "{progress} the strain {} at rate {} /s needs ≈ {total:.3e} steps of the time step {dt:.3e} s, more than loading.max_steps_per_stage = {max_steps}: raise it to at least {:.0}, or raise stage[{number}].rate (fewer steps, a less quasi-static test) or lower |stage[{number}].strain|",
+            s.strain,
+            s.rate,
+            (1.02 * total / 1000.0).ceil() * 1000.0
+        ),
     }
 }
 

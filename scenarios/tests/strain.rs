@@ -100,6 +100,13 @@ fn strain_stages_record_their_stress_strain_path() {
     assert_eq!((tri.stage, tri.axis.as_str(), tri.lateral.as_str()), (3, "x", "triaxial"));
     check_path(oedo, -0.004, 2, compacted.porosity, oedometric);
     check_path(tri, -0.006, 0, oedometric.porosity, triaxial);
+    // the servo strains the axis at a constant rate of its length, L = L0 e^{−rate t}: the
+    // stage takes ln(1/(1 − 0.004))/rate of time, and up to two servo checks' steps (20 each)
+    // more: the servo sets its rate at the stage's first check, and the stage ends at the
+    // first check past its strain
+    let steps = (oedometric.steps - compacted.steps) as f64;
+    let by_rate = -(1.0f64 - 0.004).ln() / 5.0 / whole.time_step;
+    assert!(steps >= by_rate && steps <= by_rate + 40.0, "{steps} steps, {by_rate} by the rate");
     // oedometric: the sides do not move, so the volume changes as the axis does
     for p in &oedo.points {
         assert!((p.volumetric_strain.unwrap() - p.axial_strain).abs() < 1e-12, "{p:?}");
@@ -129,4 +136,31 @@ fn strain_stages_record_their_stress_strain_path() {
     let resumed = runner::resume(&scene, mid, &options, &mut engine::observer::NullObserver).unwrap();
     assert_eq!(whole.strain_paths, resumed.strain_paths);
     assert_eq!(whole.curve, resumed.curve);
+}
+
+/// A strain stage whose strain needs more steps than its budget stops at its start, saying
+/// how many it needs and what to change, instead of running the budget out first.
+#[test]
+fn a_strain_beyond_the_step_budget_stops_at_the_stages_start() {
+    let text = SCENE
+        .replace("[material]", "[loading]\nmax_steps_per_stage = 20000\n[material]")
+        .replace("pressure = 10e6", "pressure = 10e6\nmax_steps = 300000");
+    let scene = Scene::from_toml(&text, "strain-budget").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let options = RunOptions { checkpoint_dir: Some(dir.path().to_path_buf()), ..Default::default() };
+    let stopped =
+        runner::run_or_stop(&scene, Overrides::default(), &options, &mut engine::observer::NullObserver).unwrap_err();
+    let message = stopped.error.to_string();
+    assert!(matches!(stopped.error, runner::RunError::StrainNotReached { stage: 2, .. }), "{message}");
+    assert_eq!(stopped.error.cause(), "not_equilibrated");
+    assert!(message.contains("at its start") && message.contains("loading.max_steps_per_stage = 20000"), "{message}");
+    // the estimate: ln(1/(1 − 0.004))/rate over the time step (the servo strains the axis at
+    // a constant rate of its length; checked against the run in the test above)
+    let needed: f64 = message.split("needs ≈ ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    let completed = stopped.completed.as_ref().unwrap();
+    let compacted = &completed.curve[0];
+    assert_eq!(stopped.step, compacted.steps, "no step of the strain stage was run");
+    let dt = completed.time_step;
+    let by_hand = -(1.0f64 - 0.004).ln() / 5.0 / dt;
+    assert!((needed / by_hand - 1.0).abs() < 1e-3, "{needed} vs {by_hand}");
 }
