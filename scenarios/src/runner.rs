@@ -1488,7 +1488,7 @@ fn run_stage_to_equilibrium(
                 unbalanced_force: ufr_limit,
                 safety: scene.time.safety,
                 servo_gain: progress.servo.as_ref().map_or(l.servo_gain, |s| s.gain),
-                stage_gain: equilibrium.servo_gain.is_some(),
+                stage_sets: equilibrium,
             };
             return Err(not_equilibrated(number, stage, max_steps, &m, &limits, error, &progress.swings));
         }
@@ -1613,8 +1613,27 @@ struct EquilibriumLimits {
     safety: f64,
     /// the stage's servo gain, 1/s
     servo_gain: f64,
-    /// whether the stage sets it (`stage[i].servo_gain`) rather than `loading.servo_gain`
-    stage_gain: bool,
+    /// the settings the stage sets itself (the others are `[loading]`'s)
+    stage_sets: crate::stage::Equilibrium,
+}
+
+impl EquilibriumLimits {
+    /// The key that sets the stage's `setting` (`servo_gain`, `max_steps`, `unbalanced_force`):
+    /// the stage's own where it sets one, else `[loading]`'s.
+    fn key(&self, number: usize, setting: &str) -> String {
+        let s = &self.stage_sets;
+        let own = match setting {
+            "servo_gain" => s.servo_gain.is_some(),
+            "max_steps" => s.max_steps.is_some(),
+            "unbalanced_force" => s.unbalanced_force.is_some(),
+            _ => unreachable!("not an equilibrium setting: {setting}"),
+        };
+        match (own, setting) {
+            (true, _) => format!("stage[{number}].{setting}"),
+            (false, "max_steps") => "loading.max_steps_per_stage".into(),
+            (false, _) => format!("loading.{setting}"),
+        }
+    }
 }
 
 /// Above this multiple of its limit, an unbalanced-force ratio at the end of a stage means the
@@ -1641,7 +1660,7 @@ fn not_equilibrated(
     let default_safety = TimeSpec::default().safety;
     let restless = m.unbalanced_force_ratio >= NEVER_AT_REST * limits.unbalanced_force;
     let advice = if swings.overshooting() {
-        let key = if limits.stage_gain { format!("stage[{number}].servo_gain") } else { "loading.servo_gain".into() };
+        let key = limits.key(number, "servo_gain");
         format!(
             "the servo overshoots: the stress crossed its target {} times in this stage, swinging between {:.0}% below and {:.0}% above it — its gain is too high for how stiff the pack is relative to a target this low (the pack's stiffness falls more slowly than the pressure, so each correction overshoots more the lower the target); lower the gain for this stage (stage[{number}].servo_gain; {key} is {}), e.g. to {}",
             swings.crossings,
@@ -1651,7 +1670,7 @@ fn not_equilibrated(
             limits.servo_gain / 5.0
         )
     } else if m.coordination < 1.0 && limits.servo_gain < 0.1 * Loading::default().servo_gain {
-        let key = if limits.stage_gain { format!("stage[{number}].servo_gain") } else { "loading.servo_gain".into() };
+        let key = limits.key(number, "servo_gain");
         format!(
             "the pack is still a gas (coordination {:.2}): at {key} = {} the servo compacts the cell at only {} per second for a stress error of 100% (default gain {}) — raise it",
             m.coordination,
@@ -1671,12 +1690,23 @@ fn not_equilibrated(
         )
     } else if error > limits.band {
         format!(
-            "the stress is {:.2}% from its target (band {:.2}%); raise max_steps (loading.max_steps_per_stage) or loading.servo_gain",
+            "the stress is {:.2}% from its target (band {:.2}%); raise {} or {}",
             100.0 * error,
-            100.0 * limits.band
+            100.0 * limits.band,
+            limits.key(number, "max_steps"),
+            limits.key(number, "servo_gain")
         )
     } else {
-        "the stress is on target but the pack keeps moving: raise max_steps (loading.max_steps_per_stage) or loosen loading.unbalanced_force".into()
+        let moving = if matches!(stage, Stage::Relax(r) if r.hold == Hold::Strain) {
+            "the pack keeps moving in its fixed cell"
+        } else {
+            "the stress is on target but the pack keeps moving"
+        };
+        format!(
+            "{moving}: raise {} or loosen {}",
+            limits.key(number, "max_steps"),
+            limits.key(number, "unbalanced_force")
+        )
     };
     RunError::NotEquilibrated {
         stage: number,
@@ -1742,9 +1772,41 @@ mod tests {
 
     fn advice_with_swings(ufr: f64, coordination: f64, safety: f64, error: f64, swings: &TargetSwings) -> String {
         let m = StateMeasures { unbalanced_force_ratio: ufr, coordination, pressure: 1e7, ..Default::default() };
-        let limits =
-            EquilibriumLimits { band: 0.01, unbalanced_force: 0.01, safety, servo_gain: 500.0, stage_gain: false };
+        let limits = EquilibriumLimits {
+            band: 0.01,
+            unbalanced_force: 0.01,
+            safety,
+            servo_gain: 500.0,
+            stage_sets: Default::default(),
+        };
         not_equilibrated(4, &Stage::hydrostatic(1e7), 2_000_000, &m, &limits, error, swings).to_string()
+    }
+
+    /// The advice names the key that sets each setting in this stage: the stage's own where it
+    /// sets one, else `[loading]`'s.
+    #[test]
+    fn the_advice_names_the_stages_own_keys_where_it_sets_them() {
+        let m = StateMeasures { unbalanced_force_ratio: 0.02, coordination: 5.0, pressure: 1e7, ..Default::default() };
+        let advice = |stage_sets: crate::stage::Equilibrium, error: f64| {
+            let limits =
+                EquilibriumLimits { band: 0.01, unbalanced_force: 0.01, safety: 0.15, servo_gain: 500.0, stage_sets };
+            not_equilibrated(4, &Stage::hydrostatic(1e7), 2_000_000, &m, &limits, error, &TargetSwings::default())
+                .to_string()
+        };
+        let own = crate::stage::Equilibrium {
+            unbalanced_force: Some(0.01),
+            max_steps: Some(1000),
+            servo_gain: Some(100.0),
+            ..Default::default()
+        };
+        let moving = advice(Default::default(), 0.0);
+        assert!(moving.contains("raise loading.max_steps_per_stage or loosen loading.unbalanced_force"), "{moving}");
+        let moving = advice(own, 0.0);
+        assert!(moving.contains("raise stage[4].max_steps or loosen stage[4].unbalanced_force"), "{moving}");
+        let off = advice(Default::default(), 0.05);
+        assert!(off.contains("raise loading.max_steps_per_stage or loading.servo_gain"), "{off}");
+        let off = advice(own, 0.05);
+        assert!(off.contains("raise stage[4].max_steps or stage[4].servo_gain"), "{off}");
     }
 
     fn swings_of(errors: &[f64]) -> TargetSwings {
@@ -1814,8 +1876,13 @@ mod tests {
         // a gas because the servo barely moves (found by fuzzing: servo_gain = 0.0005 was told
         // its target might be a unit slip)
         let m = StateMeasures { unbalanced_force_ratio: f64::NAN, coordination: 0.0, ..Default::default() };
-        let limits =
-            EquilibriumLimits { band: 0.01, unbalanced_force: 0.01, safety: 0.15, servo_gain: 5e-4, stage_gain: false };
+        let limits = EquilibriumLimits {
+            band: 0.01,
+            unbalanced_force: 0.01,
+            safety: 0.15,
+            servo_gain: 5e-4,
+            stage_sets: Default::default(),
+        };
         let slow = not_equilibrated(1, &Stage::hydrostatic(1e6), 2_000_000, &m, &limits, 1.0, &TargetSwings::default())
             .to_string();
         assert!(slow.contains("loading.servo_gain = 0.0005") && slow.contains("raise it"), "{slow}");
