@@ -1653,9 +1653,11 @@ fn not_equilibrated(
     error: f64,
     swings: &TargetSwings,
 ) -> RunError {
-    let target = match stage.target_pressure() {
-        Some(p) => format!("{p:e} Pa"),
-        None => stage.kind().to_string(),
+    let target = match (stage.target_pressure(), stage) {
+        (Some(p), _) => format!("{p:e} Pa"),
+        (None, Stage::Relax(r)) if r.hold == Hold::Strain => "the cell held fixed".into(),
+        (None, Stage::Relax(_)) => "the stress it started at".into(),
+        (None, _) => stage.kind().to_string(),
     };
     let default_safety = TimeSpec::default().safety;
     let restless = m.unbalanced_force_ratio >= NEVER_AT_REST * limits.unbalanced_force;
