@@ -22,6 +22,10 @@ pub enum Control {
     Rate(f64),
 }
 
+/// The stress scale, Pa, of a servo whose targets are all zero: relative errors need one, and
+/// a zero mean target gives none.
+pub const ZERO_TARGET_SCALE: f64 = 1.0;
+
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StressServo {
     /// `xx, yy, zz`
@@ -61,7 +65,10 @@ impl StressServo {
 
     /// Diagonal stress targets with zero shear stress.
     pub fn stress(target: DVec3, gain: f64, max_strain_rate: f64) -> Self {
-        let scale = target.abs().element_sum() / 3.0;
+        // errors are relative to the mean target; a zero target has none to be relative to,
+        // and holds zero stress to ZERO_TARGET_SCALE instead (never a 0/0)
+        let mean = target.abs().element_sum() / 3.0;
+        let scale = if mean > 0.0 { mean } else { ZERO_TARGET_SCALE };
         StressServo {
             diagonal: [Control::Stress(target.x), Control::Stress(target.y), Control::Stress(target.z)],
             shear: [Control::Stress(0.0); 3],
@@ -118,6 +125,19 @@ impl StressServo {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A zero target (a stage holding an unloaded pack's stress) gives finite rates: none while
+    /// the pack carries no stress, and expansion at the capped rate as soon as it carries any.
+    #[test]
+    fn a_zero_target_gives_finite_rates() {
+        let servo = StressServo::stress(DVec3::ZERO, 500.0, 2000.0);
+        assert_eq!(servo.scale, ZERO_TARGET_SCALE);
+        let at_rest = servo.velocity_gradient(&diag(0.0));
+        assert_eq!(at_rest.diagonal, DVec3::ZERO);
+        let loaded = servo.velocity_gradient(&diag(1e3));
+        assert_eq!(loaded.diagonal, DVec3::splat(2000.0), "expands, capped");
+        assert!(servo.max_relative_error(&diag(0.0)).is_finite());
+    }
 
     fn diag(s: f64) -> [[f64; 3]; 3] {
         [[s, 0.0, 0.0], [0.0, s, 0.0], [0.0, 0.0, s]]

@@ -191,9 +191,10 @@ pub enum RunError {
         coordination: f64,
         advice: String,
     },
-    /// a strain stage that cannot strain its axis as far as asked within its step budget
-    #[error("stage {stage} (strain): {message}")]
-    StrainNotReached { stage: usize, message: String },
+    /// a stage that cannot finish, seen at its start: a strain beyond its step budget, a relax
+    /// stage with no stress to hold
+    #[error("stage {stage} ({kind}): {message}")]
+    StageCannotFinish { stage: usize, kind: &'static str, message: String },
     #[error("cannot write checkpoint {path}: {source}")]
     Checkpoint { path: String, source: std::io::Error },
     #[error("contact-law table: {0}")]
@@ -748,7 +749,7 @@ impl RunError {
             RunError::Unstable(_) => "unstable",
             RunError::PackTooSmall(_) => "pack_too_small",
             RunError::Crushing(_) => "crushing",
-            RunError::NotEquilibrated { .. } | RunError::StrainNotReached { .. } => "not_equilibrated",
+            RunError::NotEquilibrated { .. } | RunError::StageCannotFinish { .. } => "not_equilibrated",
             RunError::Checkpoint { .. } => "checkpoint",
             RunError::Table(_) => "table",
             RunError::Cement { .. } => "cement",
@@ -1279,7 +1280,7 @@ fn stage_servo(stage: &Stage, scene: &Scene, sim: &Simulation) -> Option<StressS
                 shear: [shear; 3],
                 gain: l.servo_gain,
                 max_strain_rate: l.max_strain_rate,
-                scale: if scale > 0.0 { scale } else { 1.0 },
+                scale: if scale > 0.0 { scale } else { engine::servo::ZERO_TARGET_SCALE },
             })
         }
     }
@@ -1379,6 +1380,20 @@ fn run_stage_to_equilibrium(
     let ufr_limit = equilibrium.unbalanced_force.unwrap_or(l.unbalanced_force);
     let band = equilibrium.pressure_tolerance.unwrap_or(l.pressure_tolerance);
     let max_steps = equilibrium.max_steps.unwrap_or(l.max_steps_per_stage);
+    if let Stage::Relax(r) = stage {
+        // the same test as the diagnosis of a gas: no load-bearing contact network
+        let m = state.sim.measures();
+        if r.hold == Hold::Stress && m.coordination < 1.0 {
+            return Err(RunError::StageCannotFinish {
+                stage: number,
+                kind: "relax",
+                message: format!(
+                    "the pack is a gas at the stage's start (coordination {:.2}, pressure {:.3e} Pa: the stage before left it unloaded), so there is no stress to hold, and a pack without a contact network never comes to rest: relax with hold = \"strain\" (the cell fixed), or compact it to a target first",
+                    m.coordination, m.pressure
+                ),
+            });
+        }
+    }
     if let Stage::Strain(s) = stage {
         let progress = state.progress.as_ref().expect("set above");
         let done = state.sim.step_count - progress.start_step;
@@ -1531,8 +1546,9 @@ fn strain_not_reached(
     } else {
         format!("after {steps} steps, its axis strained by {strained:.4e},")
     };
-    RunError::StrainNotReached {
+    RunError::StageCannotFinish {
         stage: number,
+        kind: "strain",
         message: format!(
             "{progress} the strain {} at rate {} /s needs ≈ {total:.3e} steps of the time step {dt:.3e} s, more than loading.max_steps_per_stage = {max_steps}: raise it to at least {:.0}, or raise stage[{number}].rate (fewer steps, a less quasi-static test) or lower |stage[{number}].strain|",
             s.strain,
