@@ -935,6 +935,13 @@ impl Simulation {
     /// overlap: the run has not gone unstable.
     pub fn check_dynamics(&self) -> Result<(), String> {
         let p = &self.particles;
+        let (lengths, tilts) = (self.cell.lengths(), self.cell.tilts());
+        if !(lengths.is_finite() && tilts.is_finite()) {
+            return Err(format!(
+                "the periodic cell became non-finite at step {} (lengths {lengths} m, tilts {tilts} m): the stress servo's strain rate was not finite, or the run blew up",
+                self.step_count
+            ));
+        }
         self.cell.validate().map_err(|e| {
             let (r_min, r_max) = p.radius.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), r| (lo.min(*r), hi.max(*r)));
             format!(
@@ -1022,7 +1029,8 @@ impl Simulation {
         let r_max = self.particles.radius.iter().cloned().fold(0.0, f64::max);
         let needed = 2.0 * (2.0 * r_max + self.neighbors.skin);
         let width = self.cell.perpendicular_heights().min_element();
-        if width >= needed {
+        // a non-finite cell is no narrow one: `check_dynamics` diagnoses it
+        if width >= needed || !width.is_finite() {
             return Ok(());
         }
         // grains needed for the cell to stay `needed` wide when compacted to a dense packing

@@ -252,6 +252,11 @@ fn a_cell_narrower_than_twice_the_pair_cutoff_is_refused() {
     let err = narrow.check_cell_width().unwrap_err();
     assert!(err.contains("twice the pair cutoff") && err.contains(&format!("{:.3e} m", 4.4 * r)), "{err}");
     assert!(narrow.check_finite().unwrap_err().contains("twice the pair cutoff"));
-    let wide = Simulation::new(&common::lattice_pack(3, DVec3::splat(2.0 * r), r), RHO, law, 1e-9, 0.2 * r);
+    let mut wide = Simulation::new(&common::lattice_pack(3, DVec3::splat(2.0 * r), r), RHO, law, 1e-9, 0.2 * r);
     assert_eq!(wide.check_cell_width(), Ok(()));
+    // a cell deformed at a non-finite rate is a blow-up, not a narrow cell
+    let nan = engine::cell::VelocityGradient { diagonal: DVec3::new(f64::NAN, 0.0, 0.0), shear: DVec3::ZERO };
+    let _ = wide.cell.deform(&nan, 1e-9);
+    let err = wide.check_finite().unwrap_err();
+    assert!(err.contains("non-finite") && !err.contains("pair cutoff"), "{err}");
 }
