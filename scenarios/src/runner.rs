@@ -1383,12 +1383,16 @@ fn run_stage_to_equilibrium(
     if let Stage::Relax(r) = stage {
         // the same test as the diagnosis of a gas: no load-bearing contact network
         let m = state.sim.measures();
-        if r.hold == Hold::Stress && m.coordination < 1.0 {
+        if m.coordination < 1.0 {
+            let held = match r.hold {
+                Hold::Stress => "there is no stress to hold, and ",
+                Hold::Strain => "",
+            };
             return Err(RunError::StageCannotFinish {
                 stage: number,
                 kind: "relax",
                 message: format!(
-                    "the pack is a gas at the stage's start (coordination {:.2}, pressure {:.3e} Pa: the stage before left it unloaded), so there is no stress to hold, and a pack without a contact network never comes to rest: relax with hold = \"strain\" (the cell fixed), or compact it to a target first",
+                    "the pack is a gas at the stage's start (coordination {:.2}, pressure {:.3e} Pa: the stage before left it unloaded), so {held}a pack without a contact network never comes to rest (its grains fly free, the unbalanced-force ratio is undefined): compact it to a target first",
                     m.coordination, m.pressure
                 ),
             });

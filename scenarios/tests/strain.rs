@@ -165,25 +165,31 @@ fn a_strain_beyond_the_step_budget_stops_at_the_stages_start() {
     assert!((needed / by_hand - 1.0).abs() < 1e-3, "{needed} vs {by_hand}");
 }
 
-/// Stretching a pack until it comes apart leaves no stress to hold: a relax stage after it
-/// stops at its start saying so (before, its servo divided by a zero target and the cell
-/// became NaN, or held a fraction of a pascal for its whole step budget).
+/// Stretching a pack until it comes apart leaves a gas: a relax stage after it (holding the
+/// stress, or the cell) stops at its start saying so — before, holding the stress divided by a
+/// zero target and the cell became NaN, and either hold ran its whole step budget out.
 #[test]
-fn a_relax_stage_with_no_stress_to_hold_stops_at_its_start() {
-    let text = SCENE.split("[[stage]]\nkind = \"strain\"").next().unwrap().to_string()
-        + "[[stage]]\nkind = \"strain\"\naxis = \"x\"\nstrain = 0.02\nrate = 50.0\nlateral = \"oedometric\"\n"
-        + "[[stage]]\nkind = \"relax\"\n";
-    let scene = Scene::from_toml(&text, "stretched-apart").unwrap();
-    let dir = tempfile::tempdir().unwrap();
-    let options = RunOptions { checkpoint_dir: Some(dir.path().to_path_buf()), ..Default::default() };
-    let stopped =
-        runner::run_or_stop(&scene, Overrides::default(), &options, &mut engine::observer::NullObserver).unwrap_err();
-    let message = stopped.error.to_string();
-    assert!(matches!(stopped.error, runner::RunError::StageCannotFinish { stage: 3, kind: "relax", .. }), "{message}");
-    assert!(message.contains("no stress to hold") && message.contains("hold = \"strain\""), "{message}");
-    let completed = stopped.completed.as_ref().unwrap();
-    let stretched = completed.curve.last().unwrap();
-    assert_eq!(stretched.kind, "strain");
-    assert!(stretched.coordination < 1.0 && stretched.pressure < 1e-6 * 10e6, "{stretched:?}");
-    assert_eq!(stopped.step, stretched.steps, "no step of the relax stage was run");
+fn a_relax_stage_on_a_gas_stops_at_its_start() {
+    for hold in ["stress", "strain"] {
+        let text = SCENE.split("[[stage]]\nkind = \"strain\"").next().unwrap().to_string()
+            + "[[stage]]\nkind = \"strain\"\naxis = \"x\"\nstrain = 0.02\nrate = 50.0\nlateral = \"oedometric\"\n"
+            + &format!("[[stage]]\nkind = \"relax\"\nhold = \"{hold}\"\n");
+        let scene = Scene::from_toml(&text, "stretched-apart").unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let options = RunOptions { checkpoint_dir: Some(dir.path().to_path_buf()), ..Default::default() };
+        let stopped = runner::run_or_stop(&scene, Overrides::default(), &options, &mut engine::observer::NullObserver)
+            .unwrap_err();
+        let message = stopped.error.to_string();
+        assert!(
+            matches!(stopped.error, runner::RunError::StageCannotFinish { stage: 3, kind: "relax", .. }),
+            "{message}"
+        );
+        assert!(message.contains("a gas") && message.contains("compact it to a target first"), "{message}");
+        assert_eq!(message.contains("no stress to hold"), hold == "stress", "{message}");
+        let completed = stopped.completed.as_ref().unwrap();
+        let stretched = completed.curve.last().unwrap();
+        assert_eq!(stretched.kind, "strain");
+        assert!(stretched.coordination < 1.0 && stretched.pressure < 1e-6 * 10e6, "{stretched:?}");
+        assert_eq!(stopped.step, stretched.steps, "no step of the relax stage was run");
+    }
 }
