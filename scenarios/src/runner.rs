@@ -95,6 +95,10 @@ pub struct StrainPath {
     pub axis: String,
     /// "oedometric" (lateral strain held at zero) or "triaxial" (lateral stress held)
     pub lateral: String,
+    /// `I = ε̇ d √(ρ/p)` at the stage's start (mean grain diameter d, mean stress p; null for a
+    /// pack that carried none): below ≈ 1e-3 the test is quasi-static (GDR MiDi 2004)
+    #[serde(default)]
+    pub inertial_number: Option<f64>,
     /// in order of strain; the last is the stage's end (its curve point)
     pub points: Vec<StrainPathPoint>,
 }
@@ -263,6 +267,22 @@ pub struct StageProgress {
     /// strain stages: the path sampled so far
     #[serde(default)]
     pub path: Vec<StrainPathPoint>,
+    /// strain stages: the inertial number at the start
+    #[serde(default)]
+    pub inertial_number: Option<f64>,
+}
+
+/// Above this inertial number a strain stage is not quasi-static: the dense-flow regime of
+/// GDR MiDi (2004), "On dense granular flows", Eur. Phys. J. E 14, 341.
+const QUASI_STATIC_INERTIAL_NUMBER: f64 = 1e-3;
+
+/// `I = ε̇ d √(ρ/p)` of straining the pack at `rate` (mean grain diameter d, grain density ρ,
+/// mean stress p; None when the pack carries no compressive stress).
+fn inertial_number(sim: &Simulation, density: f64, rate: f64) -> Option<f64> {
+    let p = sim.pressure();
+    let radii = &sim.particles.radius;
+    let d = 2.0 * radii.iter().sum::<f64>() / radii.len() as f64;
+    (p > 0.0).then(|| rate * d * (density / p).sqrt())
 }
 
 /// The servo's overshoots in a stage: each time the mean stress goes from more than the
@@ -1369,7 +1389,20 @@ fn run_stage_to_equilibrium(
             swings: TargetSwings::default(),
             cell_volume: matches!(stage, Stage::Strain(_)).then(|| sim.cell.volume()),
             path: Vec::new(),
+            inertial_number: match stage {
+                Stage::Strain(s) => inertial_number(sim, scene.material.density, s.rate),
+                _ => None,
+            },
         });
+        if let Stage::Strain(s) = stage {
+            let inertial = state.progress.as_ref().and_then(|p| p.inertial_number);
+            if let Some(i) = inertial.filter(|i| *i > QUASI_STATIC_INERTIAL_NUMBER) {
+                observer.note(&format!(
+                    "stage {number} (strain): inertial number I = ε̇ d √(ρ/p) = {i:.2e} at its start, above the quasi-static {QUASI_STATIC_INERTIAL_NUMBER:e} (GDR MiDi 2004): the grains' inertia shapes this test; stage[{number}].rate ≤ {:.2e} /s keeps it quasi-static",
+                    s.rate * QUASI_STATIC_INERTIAL_NUMBER / i
+                ));
+            }
+        }
     }
     let l = &scene.loading;
     let equilibrium = match stage {
@@ -1484,6 +1517,7 @@ fn run_stage_to_equilibrium(
                         Lateral::Triaxial => "triaxial",
                     }
                     .into(),
+                    inertial_number: progress.inertial_number,
                     points,
                 });
             }

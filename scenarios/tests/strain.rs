@@ -107,6 +107,11 @@ fn strain_stages_record_their_stress_strain_path() {
     let steps = (oedometric.steps - compacted.steps) as f64;
     let by_rate = -(1.0f64 - 0.004).ln() / 5.0 / whole.time_step;
     assert!(steps >= by_rate && steps <= by_rate + 40.0, "{steps} steps, {by_rate} by the rate");
+    // the inertial number ε̇ d √(ρ/p) at the start: radii uniform in 0.1–0.15 mm, so d ≈ 0.25 mm
+    // (within the sample's scatter), at the pressure the compaction left; quasi-static
+    let by_hand = 5.0 * 2.5e-4 * (2500.0 / compacted.pressure).sqrt();
+    let i = oedo.inertial_number.unwrap();
+    assert!((i / by_hand - 1.0).abs() < 0.05 && i < 1e-3, "{i} vs {by_hand}");
     // oedometric: the sides do not move, so the volume changes as the axis does
     for p in &oedo.points {
         assert!((p.volumetric_strain.unwrap() - p.axial_strain).abs() < 1e-12, "{p:?}");
