@@ -1,9 +1,10 @@
 //! A checkpoint taken in the middle of a stage (`checkpoint_every`) continues bit for bit.
 
-use engine::observer::Observer;
+mod common;
+
+use common::Grab;
 use scenarios::runner::{self, RunOptions};
 use scenarios::{checkpoint, Overrides, Scene};
-use std::path::PathBuf;
 
 const SCENE: &str = r#"
 [scene]
@@ -31,33 +32,14 @@ hold = "stress"
 frame_interval = 1000
 "#;
 
-/// Copies `checkpoint.ckpt` on the tenth servo check of stage 2.
-struct Grab {
-    dir: PathBuf,
-    checks: usize,
-    copied: Option<PathBuf>,
-}
-
-impl Observer for Grab {
-    fn progress(&mut self, stage: usize, _pressure: f64, _steps: u64) {
-        if stage == 2 {
-            self.checks += 1;
-            if self.checks == 10 {
-                let to = self.dir.join("mid.ckpt");
-                std::fs::copy(self.dir.join(runner::CHECKPOINT_FILE), &to).unwrap();
-                self.copied = Some(to);
-            }
-        }
-    }
-}
-
 #[test]
 fn a_mid_stage_checkpoint_continues_bit_for_bit() {
     let dir = tempfile::tempdir().unwrap();
     let scene = Scene::from_toml(SCENE, "mid-stage").unwrap();
     let options =
         RunOptions { checkpoint_dir: Some(dir.path().to_path_buf()), checkpoint_every: Some(40), ..Default::default() };
-    let mut grab = Grab { dir: dir.path().to_path_buf(), checks: 0, copied: None };
+    // the checkpoint written last before the tenth servo check of stage 2
+    let mut grab = Grab::new(dir.path().to_path_buf(), 2, 10);
     let whole = runner::run(&scene, Overrides::default(), &options, &mut grab).unwrap();
     let final_whole = checkpoint::read(&dir.path().join(runner::CHECKPOINT_FILE)).unwrap();
     let mid = checkpoint::read(grab.copied.as_ref().unwrap()).unwrap();

@@ -2,10 +2,11 @@
 //! lateral condition, and record the stress–strain path a test is read by, consistent with the
 //! cell and the porosity and continued bit for bit from a mid-stage checkpoint.
 
-use engine::observer::Observer;
+mod common;
+
+use common::Grab;
 use scenarios::runner::{self, RunOptions, StrainPath};
 use scenarios::{checkpoint, Overrides, Scene};
-use std::path::PathBuf;
 
 const SCENE: &str = r#"
 [scene]
@@ -39,27 +40,6 @@ lateral = "triaxial"
 frame_interval = 100000
 "#;
 
-/// Copies `checkpoint.ckpt` (the last of those written every 10 servo checks) on the 200th
-/// servo check of stage 3, when part of its path is sampled.
-struct Grab {
-    dir: PathBuf,
-    checks: usize,
-    copied: Option<PathBuf>,
-}
-
-impl Observer for Grab {
-    fn progress(&mut self, stage: usize, _pressure: f64, _steps: u64) {
-        if stage == 3 {
-            self.checks += 1;
-            if self.checks == 200 {
-                let to = self.dir.join("mid.ckpt");
-                std::fs::copy(self.dir.join(runner::CHECKPOINT_FILE), &to).unwrap();
-                self.copied = Some(to);
-            }
-        }
-    }
-}
-
 fn check_path(path: &StrainPath, target: f64, axis: usize, start_porosity: f64, end: &scenarios::CurvePoint) {
     let pts = &path.points;
     assert!(pts.len() > runner::STRAIN_PATH_POINTS / 2, "{} points", pts.len());
@@ -92,7 +72,9 @@ fn strain_stages_record_their_stress_strain_path() {
         checkpoint_every: Some(200),
         ..Default::default()
     };
-    let mut grab = Grab { dir: dir.path().to_path_buf(), checks: 0, copied: None };
+    // the checkpoint written last (every 10 servo checks) before the 200th check of stage 3,
+    // when part of its path is sampled
+    let mut grab = Grab::new(dir.path().to_path_buf(), 3, 200);
     let whole = runner::run(&scene, Overrides::default(), &options, &mut grab).unwrap();
     let [compacted, oedometric, triaxial] = &whole.curve[..] else { panic!("three stage ends: {:?}", whole.curve) };
     let [oedo, tri] = &whole.strain_paths[..] else { panic!("two paths") };
