@@ -6,19 +6,8 @@ use common::Grab;
 use scenarios::runner::{self, RunOptions};
 use scenarios::{checkpoint, Overrides, Scene};
 
-const SCENE: &str = r#"
-[scene]
-name = "mid-stage"
-seed = 4
-[material]
-bulk_modulus = 49.9e9
-shear_modulus = 26.2e9
-density = 2500.0
-friction = 0.5
-[pack]
-particles = 300
-radius_min = 1e-4
-radius_max = 1.5e-4
+/// The stages, after the scene's head (`common::glass_beads`).
+const STAGES: &str = r#"
 [[stage]]
 kind = "compact"
 pressure = 1e6
@@ -32,10 +21,14 @@ hold = "stress"
 frame_interval = 1000
 "#;
 
+fn scene_text() -> String {
+    common::glass_beads("mid-stage", 4, 300) + STAGES
+}
+
 #[test]
 fn a_mid_stage_checkpoint_continues_bit_for_bit() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = Scene::from_toml(SCENE, "mid-stage").unwrap();
+    let scene = Scene::from_toml(&scene_text(), "mid-stage").unwrap();
     let options =
         RunOptions { checkpoint_dir: Some(dir.path().to_path_buf()), checkpoint_every: Some(40), ..Default::default() };
     // the checkpoint written last before the tenth servo check of stage 2

@@ -8,19 +8,8 @@ use common::Grab;
 use scenarios::runner::{self, RunOptions, StrainPath};
 use scenarios::{checkpoint, Overrides, Scene};
 
-const SCENE: &str = r#"
-[scene]
-name = "strain-paths"
-seed = 3
-[material]
-bulk_modulus = 49.9e9
-shear_modulus = 26.2e9
-density = 2500.0
-friction = 0.5
-[pack]
-particles = 200
-radius_min = 1e-4
-radius_max = 1.5e-4
+/// The stages, after the scene's head (`common::glass_beads`).
+const STAGES: &str = r#"
 [[stage]]
 kind = "compact"
 pressure = 10e6
@@ -39,6 +28,10 @@ lateral = "triaxial"
 [output]
 frame_interval = 100000
 "#;
+
+fn scene_text() -> String {
+    common::glass_beads("strain-paths", 3, 200) + STAGES
+}
 
 fn check_path(path: &StrainPath, target: f64, axis: usize, start_porosity: f64, end: &scenarios::CurvePoint) {
     let pts = &path.points;
@@ -66,7 +59,7 @@ fn check_path(path: &StrainPath, target: f64, axis: usize, start_porosity: f64, 
 #[test]
 fn strain_stages_record_their_stress_strain_path() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = Scene::from_toml(SCENE, "strain-paths").unwrap();
+    let scene = Scene::from_toml(&scene_text(), "strain-paths").unwrap();
     let options = RunOptions {
         checkpoint_dir: Some(dir.path().to_path_buf()),
         checkpoint_every: Some(200),
@@ -129,7 +122,7 @@ fn strain_stages_record_their_stress_strain_path() {
 /// how many it needs and what to change, instead of running the budget out first.
 #[test]
 fn a_strain_beyond_the_step_budget_stops_at_the_stages_start() {
-    let text = SCENE
+    let text = scene_text()
         .replace("[material]", "[loading]\nmax_steps_per_stage = 20000\n[material]")
         .replace("pressure = 10e6", "pressure = 10e6\nmax_steps = 300000");
     let scene = Scene::from_toml(&text, "strain-budget").unwrap();
@@ -158,7 +151,7 @@ fn a_strain_beyond_the_step_budget_stops_at_the_stages_start() {
 #[test]
 fn a_relax_stage_on_a_gas_stops_at_its_start() {
     for hold in ["stress", "strain"] {
-        let text = SCENE.split("[[stage]]\nkind = \"strain\"").next().unwrap().to_string()
+        let text = scene_text().split("[[stage]]\nkind = \"strain\"").next().unwrap().to_string()
             + "[[stage]]\nkind = \"strain\"\naxis = \"x\"\nstrain = 0.02\nrate = 50.0\nlateral = \"oedometric\"\n"
             + &format!("[[stage]]\nkind = \"relax\"\nhold = \"{hold}\"\n");
         let scene = Scene::from_toml(&text, "stretched-apart").unwrap();

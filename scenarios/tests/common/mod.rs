@@ -32,3 +32,24 @@ impl Observer for Grab {
         }
     }
 }
+
+/// The head of a small scene of glass beads, 0.1–0.15 mm (`[scene]`, `[material]`, `[pack]`):
+/// a test adds its stages.
+pub fn glass_beads(name: &str, seed: u64, particles: usize) -> String {
+    format!(
+        r#"
+[scene]
+name = "{name}"
+seed = {seed}
+[material]
+bulk_modulus = 49.9e9
+shear_modulus = 26.2e9
+density = 2500.0
+friction = 0.5
+[pack]
+particles = {particles}
+radius_min = 1e-4
+radius_max = 1.5e-4
+"#
+    )
+}
