@@ -272,6 +272,14 @@ pub struct StageProgress {
     pub inertial_number: Option<f64>,
 }
 
+impl StageProgress {
+    /// A strain stage's engineering strain of its axis so far: `(L − L0)/L0`.
+    fn axial_strain(&self, sim: &Simulation, axis: usize) -> f64 {
+        let l0 = self.axis_length.expect("strain stages record their axis");
+        (sim.cell.lengths()[axis] - l0) / l0
+    }
+}
+
 /// Above this inertial number a strain stage is not quasi-static: the dense-flow regime of
 /// GDR MiDi (2004), "On dense granular flows", Eur. Phys. J. E 14, 341.
 const QUASI_STATIC_INERTIAL_NUMBER: f64 = 1e-3;
@@ -1435,8 +1443,7 @@ fn run_stage_to_equilibrium(
         let progress = state.progress.as_ref().expect("set above");
         let done = state.sim.step_count - progress.start_step;
         // at its start, or resumed: the steps still needed at the current time step
-        let l0 = progress.axis_length.expect("strain stages record their axis");
-        let strained = (state.sim.cell.lengths()[s.axis] - l0) / l0;
+        let strained = progress.axial_strain(&state.sim, s.axis);
         let needed = strain_steps(s, strained, state.sim.dt);
         if done as f64 + needed > max_steps as f64 {
             return Err(strain_not_reached(number, s, strained, done, max_steps, state.sim.dt));
@@ -1476,8 +1483,7 @@ fn run_stage_to_equilibrium(
         let (done, error) = match (stage, &progress.servo) {
             (Stage::Strain(s), Some(servo)) => {
                 sim.strain_rate = servo.velocity_gradient(&stress);
-                let l0 = progress.axis_length.expect("strain stages record their axis");
-                let strained = (sim.cell.lengths()[s.axis] - l0) / l0;
+                let strained = progress.axial_strain(sim, s.axis);
                 let done = strained.abs() >= s.strain.abs();
                 let next_sample = progress.path.len() as f64 * s.strain.abs() / STRAIN_PATH_POINTS as f64;
                 sample = (!done && strained.abs() >= next_sample).then(|| path_point(sim, progress, s.axis));
@@ -1525,8 +1531,7 @@ fn run_stage_to_equilibrium(
         }
         if in_stage >= max_steps {
             if let Stage::Strain(s) = stage {
-                let l0 = progress.axis_length.expect("strain stages record their axis");
-                let strained = (sim.cell.lengths()[s.axis] - l0) / l0;
+                let strained = progress.axial_strain(sim, s.axis);
                 return Err(strain_not_reached(number, s, strained, in_stage, max_steps, sim.dt));
             }
             let m = sim.measures();
@@ -1599,13 +1604,12 @@ fn strain_not_reached(
 /// A strain stage's state now, as a point of its path (the last step must have been
 /// recorded: a servo check's).
 fn path_point(sim: &Simulation, progress: &StageProgress, axis: usize) -> StrainPathPoint {
-    let l0 = progress.axis_length.expect("strain stages record their axis");
     let m = sim.measures();
     let normal = [m.stress[0][0], m.stress[1][1], m.stress[2][2]];
     let lateral = (normal.iter().sum::<f64>() - normal[axis]) / 2.0;
     StrainPathPoint {
         step: sim.step_count,
-        axial_strain: (sim.cell.lengths()[axis] - l0) / l0,
+        axial_strain: progress.axial_strain(sim, axis),
         volumetric_strain: progress.cell_volume.map(|v0| (sim.cell.volume() - v0) / v0),
         stress: normal,
         pressure: m.pressure,
