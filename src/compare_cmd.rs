@@ -210,7 +210,7 @@ fn plot_compare(compare: &Value, out: &Path) -> anyhow::Result<()> {
     let pmax = all.iter().map(|p| p.0).fold(0.0, f64::max) * 1.05;
     let (lo, hi) = all.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.1), b.max(p.1)));
     let pad = 0.08 * (hi - lo).max(1e-3);
-    let colors = [RGBColor(40, 100, 200), RGBColor(200, 60, 40), RGBColor(40, 150, 60), RGBColor(150, 60, 170)];
+    let colors = crate::plot::SERIES_COLORS;
     crate::output::atomic::write_via_path(out, |tmp| {
         let root = BitMapBackend::new(tmp, (1000, 1000)).into_drawing_area();
         root.fill(&WHITE)?;

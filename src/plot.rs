@@ -11,6 +11,10 @@ use std::path::Path;
 /// Font embedded in the binary (DejaVu Sans, see `assets/fonts/LICENSE-DejaVu.txt`).
 static FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
 
+/// The colours of a figure's series (scenes, stages), in turn.
+pub(crate) const SERIES_COLORS: [RGBColor; 4] =
+    [RGBColor(40, 100, 200), RGBColor(200, 60, 40), RGBColor(40, 150, 60), RGBColor(150, 60, 170)];
+
 /// Default multipliers of the cement shear modulus (1 = the modulus given on the command line).
 pub const DEFAULT_FAMILY: [f64; 5] = [0.01, 0.1, 1.0, 10.0, 100.0];
 
@@ -361,7 +365,7 @@ pub fn plot_strain_paths(paths: &[scenarios::runner::StrainPath], title: &str, o
     let xr = range(&mut all().map(|p| p.0));
     let qr = range(&mut all().map(|p| p.1));
     let vr = range(&mut all().filter_map(|p| p.2));
-    let colors = [RGBColor(40, 100, 200), RGBColor(200, 60, 40), RGBColor(40, 150, 60), RGBColor(150, 60, 170)];
+    let colors = SERIES_COLORS;
     crate::output::atomic::write_via_path(out, |tmp| {
         let root = BitMapBackend::new(tmp, (1000, 900)).into_drawing_area();
         root.fill(&WHITE)?;
