@@ -518,6 +518,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
                     "stage": stop.stage,
                     "stage_kind": stop.stage_kind,
                     "step": stop.step,
+                    "state": stop.state,
                 });
                 let partial = a.out.join(PARTIAL_SUMMARY_FILE);
                 match crate::output::atomic::write_json(&partial, &doc) {

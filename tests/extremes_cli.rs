@@ -138,6 +138,8 @@ fn extreme_runs_complete_or_stop_with_a_diagnosis() {
                 let stopped = &doc["stopped"];
                 assert!(stopped["reason"].as_str().unwrap().contains(why), "{name}: {stopped}");
                 assert_eq!(stopped["cause"], if why == "too much cement" { "cement" } else { "unstable" }, "{name}");
+                // an unstable pack is not measured where it stopped
+                assert_eq!(stopped["state"].is_null(), stopped["cause"] == "unstable", "{name}: {stopped}");
                 // the curve holds the compact stages finished before the one that stopped, each
                 // at its target (1%): nothing of the failing stage's state
                 let stage = stopped["stage"].as_u64().unwrap() as usize;
@@ -275,6 +277,12 @@ pressure = "30 kPa"
     let doc: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("partial_summary.json")).unwrap()).unwrap();
     assert_eq!(doc["stopped"]["cause"], "not_equilibrated", "{}", doc["stopped"]);
+    // the pack where it stopped, as the message gives it (the curve holds finished stages only)
+    let at_stop = &doc["stopped"]["state"];
+    assert_eq!((at_stop["stage"].as_u64(), at_stop["equilibrated"].as_bool()), (Some(1), Some(false)), "{at_stop}");
+    assert_eq!(at_stop["steps"], doc["stopped"]["step"], "{at_stop}");
+    let pressure = at_stop["pressure"].as_f64().unwrap();
+    assert!(err.contains(&format!("pressure {pressure:.4e} Pa")), "{pressure} Pa at the stop: {err}");
 
     let (o, out) = run("lower-gain", "servo_gain = 100");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -305,6 +305,17 @@ pub fn uniform_strain_stress_change(base: &Simulation, gradient: &VelocityGradie
     sum * (1.0 / v) - stress * trace
 }
 
+/// The pack's bulk stiffness `K = −Δp/ε_v`, Pa, by the uniform-strain sum
+/// ([`uniform_strain_stress_change`]) for an isotropic compression of 1e-6, about the pair
+/// forces of the last recorded step: cheap (one pass over the pairs, no copy of the state)
+/// and an upper bound of the relaxed bulk modulus, affine motion being the stiffest — what
+/// a servo's gain must be judged against. 0 for a pack without contacts or bonds.
+pub fn uniform_strain_bulk_modulus(sim: &Simulation) -> f64 {
+    const STRAIN: f64 = -1e-6;
+    let ds = uniform_strain_stress_change(sim, &StrainMode::Isotropic.gradient(STRAIN));
+    -(ds.col(0).x + ds.col(1).y + ds.col(2).z) / (9.0 * STRAIN)
+}
+
 /// The dry bulk density of the pack, Σm/V, kg/m³.
 pub fn bulk_density(sim: &Simulation) -> f64 {
     sim.particles.mass.iter().sum::<f64>() / sim.cell.volume()

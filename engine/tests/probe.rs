@@ -75,6 +75,8 @@ fn a_cubic_lattice_has_the_closed_form_stiffness_affine_uniform_and_relaxed() {
         close(m.shear, g, 1e-4, &format!("{what} G"));
     }
     assert!(r.linearity.abs() < 1e-4, "linearity {}", r.linearity);
+    // the servo's stiffness estimate: the same sum on the state itself, one sign
+    close(engine::probe::uniform_strain_bulk_modulus(&sim), k, 1e-4, "uniform-strain bulk modulus of the state");
     // the probe leaves the state as it was
     assert_eq!(sim.pressure(), lattice(4, overlap).0.pressure());
 }

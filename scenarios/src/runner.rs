@@ -760,11 +760,14 @@ pub struct Stopped {
     pub stage_kind: &'static str,
     /// the step it stopped at
     pub step: u64,
+    /// the pack where it stopped, measured as a curve point is (the stopped stage's kind, not
+    /// equilibrated); None before the first stage and where a measure is not finite
+    pub state: Option<CurvePoint>,
 }
 
 impl Stopped {
     fn before_start(error: RunError) -> Box<Self> {
-        Box::new(Stopped { error, completed: None, stage: 0, stage_kind: "", step: 0 })
+        Box::new(Stopped { error, completed: None, stage: 0, stage_kind: "", step: 0, state: None })
     }
 }
 
@@ -926,12 +929,22 @@ fn drive(
     });
     if let Err(error) = result {
         let stage = state.stage.min(scene.stages.len().saturating_sub(1));
+        // an unstable state is not worth measuring
+        let measurable = !matches!(error, RunError::Unstable(_));
+        let at_stop = scene.stages.get(stage).filter(|_| measurable).and_then(|s| {
+            let m = state.sim.measures();
+            let finite = [m.pressure, m.porosity, m.coordination, m.kinetic_energy, m.elastic_energy]
+                .iter()
+                .all(|x| x.is_finite());
+            finite.then(|| measured_point(state, stage + 1, s, &m, false, false))
+        });
         return Err(Box::new(Stopped {
             error,
             completed: Some(Box::new(completed)),
             stage: stage + 1,
             stage_kind: scene.stages.get(stage).map_or("", Stage::kind),
             step: state.sim.step_count,
+            state: at_stop,
         }));
     }
     Ok(summary_of(scene, state))
@@ -1546,9 +1559,15 @@ fn run_stage_to_equilibrium(
                 unbalanced_force: ufr_limit,
                 safety: scene.time.safety,
                 servo_gain: progress.servo.as_ref().map_or(l.servo_gain, |s| s.gain),
+                check_seconds: l.check_interval as f64 * sim.dt,
                 stage_sets: equilibrium,
             };
-            return Err(not_equilibrated(number, stage, max_steps, &m, &limits, error, &progress.swings));
+            let pack = PackAtStop {
+                stress_error: error,
+                bulk_stiffness: engine::probe::uniform_strain_bulk_modulus(sim),
+                bonds_broken_in_stage: sim.bonds.broken.iter().filter(|e| e.step > progress.start_step).count(),
+            };
+            return Err(not_equilibrated(number, stage, max_steps, &m, &limits, &pack, &progress.swings));
         }
         if let Some(point) = sample {
             state.progress.as_mut().expect("set above").path.push(point);
@@ -1671,6 +1690,8 @@ struct EquilibriumLimits {
     safety: f64,
     /// the stage's servo gain, 1/s
     servo_gain: f64,
+    /// simulated time between two servo checks (`loading.check_interval` steps), s
+    check_seconds: f64,
     /// the settings the stage sets itself (the others are `[loading]`'s)
     stage_sets: crate::stage::Equilibrium,
 }
@@ -1694,6 +1715,29 @@ impl EquilibriumLimits {
     }
 }
 
+/// The pack as a stage that never settled left it, for the diagnosis.
+struct PackAtStop {
+    /// the largest relative error of the servoed stress components
+    stress_error: f64,
+    /// bulk stiffness by the uniform-strain sum, Pa ([`engine::probe::uniform_strain_bulk_modulus`])
+    bulk_stiffness: f64,
+    /// bonds that broke in this stage
+    bonds_broken_in_stage: usize,
+}
+
+/// The servo gain, 1/s, that keeps a servo check's correction to half the stress error: at
+/// gain `g` a check (every `check_seconds`) strains the cell by `g e Δt` for a relative error
+/// `e`, which moves the stress by `K g e Δt`, i.e. the error by `λ e` with the loop gain
+/// `λ = g Δt K/|p*|` — above 2 each correction overshoots by more than the error it corrects.
+/// Rounded down to one significant digit; None without a stiffness or a target.
+fn half_correction_gain(check_seconds: f64, bulk_stiffness: f64, target: f64) -> Option<f64> {
+    let g = 0.5 * target.abs() / (bulk_stiffness * check_seconds);
+    (g.is_finite() && g > 0.0).then(|| {
+        let unit = 10f64.powf(g.log10().floor());
+        (g / unit).floor() * unit
+    })
+}
+
 /// Above this multiple of its limit, an unbalanced-force ratio at the end of a stage means the
 /// pack never came to rest (rather than settling slowly).
 const NEVER_AT_REST: f64 = 10.0;
@@ -1708,9 +1752,10 @@ fn not_equilibrated(
     steps: u64,
     m: &StateMeasures,
     limits: &EquilibriumLimits,
-    error: f64,
+    pack: &PackAtStop,
     swings: &TargetSwings,
 ) -> RunError {
+    let error = pack.stress_error;
     let target = match (stage.target_pressure(), stage) {
         (Some(p), _) => format!("{p:e} Pa"),
         (None, Stage::Relax(r)) if r.hold == Hold::Strain => "the cell held fixed".into(),
@@ -1721,13 +1766,28 @@ fn not_equilibrated(
     let restless = m.unbalanced_force_ratio >= NEVER_AT_REST * limits.unbalanced_force;
     let advice = if swings.overshooting() {
         let key = limits.key(number, "servo_gain");
+        // the gain the pack's stiffness allows, where the stiffness explains the overshoot
+        let target = stage.target_pressure().unwrap_or(f64::NAN);
+        let loop_gain = limits.servo_gain * limits.check_seconds * pack.bulk_stiffness / target.abs();
+        let stiffness = half_correction_gain(limits.check_seconds, pack.bulk_stiffness, target)
+            .filter(|g| loop_gain > 1.0 && *g < limits.servo_gain);
+        let (gain, why) = match stiffness {
+            Some(g) => (
+                g,
+                format!(
+                    " (the pack's bulk stiffness, {:.2e} Pa by the uniform-strain sum, makes each servo check correct {} times the stress error at this gain, against at most half of it at {g})",
+                    pack.bulk_stiffness,
+                    if loop_gain >= 10.0 { format!("{loop_gain:.0}") } else { format!("{loop_gain:.2}") }
+                ),
+            ),
+            None => (limits.servo_gain / 5.0, String::new()),
+        };
         format!(
-            "the servo overshoots: the stress crossed its target {} times in this stage, swinging between {:.0}% below and {:.0}% above it — its gain is too high for how stiff the pack is relative to a target this low (the pack's stiffness falls more slowly than the pressure, so each correction overshoots more the lower the target); lower the gain for this stage (stage[{number}].servo_gain; {key} is {}), e.g. to {}",
+            "the servo overshoots: the stress crossed its target {} times in this stage, swinging between {:.0}% below and {:.0}% above it — its gain is too high for how stiff the pack is relative to a target this low (the pack's stiffness falls more slowly than the pressure, so each correction overshoots more the lower the target); lower the gain for this stage (stage[{number}].servo_gain; {key} is {}), e.g. to {gain}{why}",
             swings.crossings,
             -100.0 * swings.lowest,
             100.0 * swings.highest,
             limits.servo_gain,
-            limits.servo_gain / 5.0
         )
     } else if m.coordination < 1.0 && limits.servo_gain < 0.1 * Loading::default().servo_gain {
         let key = limits.key(number, "servo_gain");
@@ -1767,6 +1827,10 @@ fn not_equilibrated(
             limits.key(number, "max_steps"),
             limits.key(number, "unbalanced_force")
         )
+    };
+    let advice = match pack.bonds_broken_in_stage {
+        0 => advice,
+        n => format!("{n} bonds broke in this stage ({} left intact); {advice}", m.bonds),
     };
     RunError::NotEquilibrated {
         stage: number,
@@ -1826,6 +1890,12 @@ pub fn read_checkpoint(path: &Path) -> Result<Checkpoint, checkpoint::Checkpoint
 mod tests {
     use super::*;
 
+    /// A pack at stress error `error` whose stiffness the diagnosis does not know (the advice
+    /// without it).
+    fn unknown_pack(error: f64) -> PackAtStop {
+        PackAtStop { stress_error: error, bulk_stiffness: f64::NAN, bonds_broken_in_stage: 0 }
+    }
+
     fn advice_for(ufr: f64, coordination: f64, safety: f64, error: f64) -> String {
         advice_with_swings(ufr, coordination, safety, error, &TargetSwings::default())
     }
@@ -1837,9 +1907,10 @@ mod tests {
             unbalanced_force: 0.01,
             safety,
             servo_gain: 500.0,
+            check_seconds: 2e-7,
             stage_sets: Default::default(),
         };
-        not_equilibrated(4, &Stage::hydrostatic(1e7), 2_000_000, &m, &limits, error, swings).to_string()
+        not_equilibrated(4, &Stage::hydrostatic(1e7), 2_000_000, &m, &limits, &unknown_pack(error), swings).to_string()
     }
 
     /// The advice names the key that sets each setting in this stage: the stage's own where it
@@ -1848,10 +1919,24 @@ mod tests {
     fn the_advice_names_the_stages_own_keys_where_it_sets_them() {
         let m = StateMeasures { unbalanced_force_ratio: 0.02, coordination: 5.0, pressure: 1e7, ..Default::default() };
         let advice = |stage_sets: crate::stage::Equilibrium, error: f64| {
-            let limits =
-                EquilibriumLimits { band: 0.01, unbalanced_force: 0.01, safety: 0.15, servo_gain: 500.0, stage_sets };
-            not_equilibrated(4, &Stage::hydrostatic(1e7), 2_000_000, &m, &limits, error, &TargetSwings::default())
-                .to_string()
+            let limits = EquilibriumLimits {
+                band: 0.01,
+                unbalanced_force: 0.01,
+                safety: 0.15,
+                servo_gain: 500.0,
+                check_seconds: 2e-7,
+                stage_sets,
+            };
+            not_equilibrated(
+                4,
+                &Stage::hydrostatic(1e7),
+                2_000_000,
+                &m,
+                &limits,
+                &unknown_pack(error),
+                &TargetSwings::default(),
+            )
+            .to_string()
         };
         let own = crate::stage::Equilibrium {
             unbalanced_force: Some(0.01),
@@ -1912,6 +1997,38 @@ mod tests {
             assert!(advice.contains("stage[4].servo_gain") && advice.contains("e.g. to 100"), "{advice}");
             assert!(!advice.contains("gas") && !advice.contains("raise"), "{advice}");
         }
+        // a stiff pack and a low target: the gain the stiffness allows. A cemented pack (K ≈
+        // 5.7 GPa by the uniform-strain sum) unloaded to 45 Pa at gain 10, a check every 20
+        // steps of 1e-8 s, was told "e.g. to 2": the loop gain 10·2e-7·5.7e9/45 = 253 needs a
+        // gain below 0.5·45/(5.7e9·2e-7) = 0.0197, i.e. 0.01 at one digit
+        let m = StateMeasures {
+            unbalanced_force_ratio: 0.5,
+            coordination: 3.4,
+            pressure: 2e5,
+            bonds: 27,
+            ..Default::default()
+        };
+        let limits = EquilibriumLimits {
+            band: 0.01,
+            unbalanced_force: 0.01,
+            safety: 0.15,
+            servo_gain: 10.0,
+            check_seconds: 20.0 * 1e-8,
+            stage_sets: crate::stage::Equilibrium { servo_gain: Some(10.0), ..Default::default() },
+        };
+        let stiff = PackAtStop { stress_error: 0.8, bulk_stiffness: 5.7e9, bonds_broken_in_stage: 1068 };
+        let advice =
+            not_equilibrated(7, &Stage::hydrostatic(45.0), 2_000_000, &m, &limits, &stiff, &chattering).to_string();
+        assert!(advice.contains("e.g. to 0.01 (") && advice.contains("correct 253 times"), "{advice}");
+        assert!(advice.contains("1068 bonds broke in this stage (27 left intact)"), "{advice}");
+        // a stiffness that does not explain the overshoot (loop gain below 1): a fifth of the gain
+        let soft = PackAtStop { stress_error: 0.8, bulk_stiffness: 1e6, bonds_broken_in_stage: 0 };
+        let advice =
+            not_equilibrated(7, &Stage::hydrostatic(45.0), 2_000_000, &m, &limits, &soft, &chattering).to_string();
+        assert!(
+            advice.contains("e.g. to 2") && !advice.contains("stiffness,") && !advice.contains("broke"),
+            "{advice}"
+        );
         let undefined = advice_with_swings(f64::NAN, 0.0, 0.15, 1.0, &TargetSwings::default());
         assert!(undefined.contains("undefined (no contact forces)") && !undefined.contains("NaN"), "{undefined}");
     }
@@ -1941,10 +2058,19 @@ mod tests {
             unbalanced_force: 0.01,
             safety: 0.15,
             servo_gain: 5e-4,
+            check_seconds: 2e-7,
             stage_sets: Default::default(),
         };
-        let slow = not_equilibrated(1, &Stage::hydrostatic(1e6), 2_000_000, &m, &limits, 1.0, &TargetSwings::default())
-            .to_string();
+        let slow = not_equilibrated(
+            1,
+            &Stage::hydrostatic(1e6),
+            2_000_000,
+            &m,
+            &limits,
+            &unknown_pack(1.0),
+            &TargetSwings::default(),
+        )
+        .to_string();
         assert!(slow.contains("loading.servo_gain = 0.0005") && slow.contains("raise it"), "{slow}");
         assert!(!slow.contains("unit slip"), "{slow}");
     }
