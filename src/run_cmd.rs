@@ -380,12 +380,19 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
             let c = runner::read_checkpoint(path).map_err(|e| InputError(format!("--restart: {e}")))?;
             let overrides =
                 Overrides { particles: a.particles.or(c.overrides.particles), seed: a.seed.or(c.overrides.seed) };
-            runner::checkpoint_matches(scene, overrides, &c).map_err(|e| {
+            let changed = runner::checkpoint_matches(scene, overrides, &c).map_err(|e| {
                 InputError(format!(
                     "--restart {}: {e}; restart with the scene (and --particles, --seed) that made it",
                     path.display()
                 ))
             })?;
+            if let Some(stage) = changed {
+                eprintln!(
+                    "note: --restart {}: this scene differs from the checkpoint's from stage {stage} on, which its run had not begun; it goes on from step {} with this scene's stages",
+                    path.display(),
+                    c.state.sim.step_count
+                );
+            }
             Some(c)
         }
     };

@@ -111,15 +111,19 @@ fn bad_checkpoints_exit_2_with_the_reason() {
         assert!(err.contains(reason) && err.contains(&format!("{name}.ckpt")), "{name}: {err}");
         assert!(!out.exists(), "{name}: nothing may be written");
     }
-    // a checkpoint of another scene, or of other overrides
+    // a checkpoint of another scene — one of the stages its run had begun differs — or of
+    // other overrides
     let other = dir.join("other.toml");
-    std::fs::write(&other, std::fs::read_to_string(&scene).unwrap().replace("pressure = 10e6", "pressure = 11e6"))
-        .unwrap();
+    let text = std::fs::read_to_string(&scene).unwrap();
+    assert!(text.contains("pressure = \"2 MPa\""));
+    std::fs::write(&other, text.replace("pressure = \"2 MPa\"", "pressure = \"3 MPa\"")).unwrap();
     let ckpt = whole.join("after_3.ckpt");
     let o = run(&other, &dir.join("out_other"), 1, &["--restart", ckpt.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("another scene") && err.contains("stages[4]"), "{err}");
+    assert!(err.contains("another scene") && err.contains("stages[1]"), "{err}");
+    assert!(err.contains("only the stages from 5 on may change"), "{err}");
+    assert!(!dir.join("out_other").exists(), "a refused restart wrote its output");
     let o = cemdem()
         .arg("run")
         .arg(&scene)
@@ -132,6 +136,43 @@ fn bad_checkpoints_exit_2_with_the_reason() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("overrides"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The stages a checkpoint's run had not begun may change (a stopped run restarted with the
+/// setting its diagnosis names, a finished run given more stages): the restart goes on with the
+/// new scene's stages, says so, and equals a fresh run of the new scene bit for bit — the
+/// state at the checkpoint is what the new scene's run reaches there too.
+#[test]
+fn a_restart_goes_on_with_changed_stages_its_run_had_not_begun() {
+    let dir = tmpdir("restart-changed");
+    let scene = staged_scene(&dir);
+    let whole = dir.join("whole");
+    let o = run(&scene, &whole, 2, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // stage 5 changed, a stage 7 added (the checkpoint was made after stage 4)
+    let text = std::fs::read_to_string(&scene).unwrap();
+    let changed = text
+        .replace("pressure = 10e6", "pressure = 12e6")
+        .replace("\n[output]", "\n[[stage]]\nkind = \"compact\"\npressure = 30e6\nservo_gain = 100\n\n[output]");
+    assert!(changed.contains("12e6") && changed.contains("30e6"));
+    let other = dir.join("changed.toml");
+    std::fs::write(&other, changed).unwrap();
+    let ckpt = whole.join("after_3.ckpt");
+    let restarted = dir.join("restarted");
+    let o = run(&other, &restarted, 2, &["--restart", ckpt.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("differs from the checkpoint's from stage 5 on"), "{err}");
+    let fresh = dir.join("fresh");
+    let o = run(&other, &fresh, 1, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (a, b) = (json(&restarted.join("summary.json")), json(&fresh.join("summary.json")));
+    assert_eq!(a["curve"], b["curve"]);
+    let targets: Vec<f64> =
+        a["curve"].as_array().unwrap().iter().map(|p| p["target_pressure"].as_f64().unwrap()).collect();
+    assert_eq!(targets, [1e6, 2e6, 5e6, 12e6, 20e6, 30e6]);
+    assert_eq!(final_state(&restarted), final_state(&fresh));
     std::fs::remove_dir_all(&dir).ok();
 }
 

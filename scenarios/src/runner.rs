@@ -834,22 +834,56 @@ pub fn resume_or_stop(
     drive(&scene, overrides, &mut state, options, observer)
 }
 
-/// Whether `checkpoint` was made by `scene` with `overrides`; `Err` says how it differs.
-pub fn checkpoint_matches(scene: &Scene, overrides: Overrides, checkpoint: &Checkpoint) -> Result<(), String> {
+/// Whether the run of `checkpoint` can go on under `scene` with `overrides`. What made the
+/// checkpoint's state must be the same: the overrides, the scene outside its stages, and every
+/// stage the state has begun (a stage under way at a mid-stage checkpoint included). The
+/// stages it has not begun may differ, be added or be removed: a run stopped with a diagnosis
+/// restarts from its last stage-end checkpoint with the setting the diagnosis names, and a
+/// finished run goes on with more stages — the same state as a fresh run of the new scene
+/// reaches there, so the restarted run equals that run bit for bit. `Ok(Some(n))`: stage `n`
+/// (counted from 1) is the first that differs from the checkpoint's scene; `Err` says how it
+/// differs.
+pub fn checkpoint_matches(
+    scene: &Scene,
+    overrides: Overrides,
+    checkpoint: &Checkpoint,
+) -> Result<Option<usize>, String> {
     if checkpoint.overrides != overrides {
         return Err(format!(
             "the checkpoint was made with overrides {:?}, this run asks for {:?}",
             checkpoint.overrides, overrides
         ));
     }
-    let mine = effective_scene(scene, overrides).map_err(|e| e.to_string())?.canonical_json().to_string();
-    if mine != checkpoint.scene {
-        let theirs: serde_json::Value = serde_json::from_str(&checkpoint.scene).unwrap_or_default();
-        let mine: serde_json::Value = serde_json::from_str(&mine).unwrap_or_default();
-        let differs = first_difference(&theirs, &mine, "").unwrap_or_else(|| "?".into());
+    let mine = effective_scene(scene, overrides).map_err(|e| e.to_string())?.canonical_json();
+    if mine.to_string() == checkpoint.scene {
+        return Ok(None);
+    }
+    let theirs: serde_json::Value = serde_json::from_str(&checkpoint.scene).unwrap_or_default();
+    let without_stages = |v: &serde_json::Value| {
+        let mut v = v.clone();
+        if let Some(o) = v.as_object_mut() {
+            o.remove("stages");
+        }
+        v
+    };
+    if let Some(differs) = first_difference(&without_stages(&theirs), &without_stages(&mine), "") {
         return Err(format!("the checkpoint was made by another scene (first difference at {differs})"));
     }
-    Ok(())
+    let stages = |v: &serde_json::Value| v["stages"].as_array().cloned().unwrap_or_default();
+    let (theirs, mine) = (stages(&theirs), stages(&mine));
+    let begun = checkpoint.state.stage + usize::from(checkpoint.state.progress.is_some());
+    if mine.len() < begun {
+        return Err(format!("the checkpoint's run had begun {begun} stages, this scene has {}", mine.len()));
+    }
+    for i in 0..begun {
+        if let Some(differs) = theirs.get(i).and_then(|t| first_difference(t, &mine[i], &format!("stages[{i}]"))) {
+            return Err(format!(
+                "the checkpoint was made by another scene (first difference at {differs}, in a stage its run had begun; only the stages from {} on may change)",
+                begun + 1
+            ));
+        }
+    }
+    Ok((begun..theirs.len().max(mine.len())).find(|&i| theirs.get(i) != mine.get(i)).map(|i| i + 1))
 }
 
 fn first_difference(a: &serde_json::Value, b: &serde_json::Value, path: &str) -> Option<String> {

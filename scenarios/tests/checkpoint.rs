@@ -38,7 +38,13 @@ fn a_mid_stage_checkpoint_continues_bit_for_bit() {
     let mid = checkpoint::read(grab.copied.as_ref().unwrap()).unwrap();
     assert_eq!(mid.state.stage, 1, "taken during stage 2");
     assert!(mid.state.progress.is_some(), "in the middle of the stage");
-    runner::checkpoint_matches(&scene, Overrides::default(), &mid).unwrap();
+    assert_eq!(runner::checkpoint_matches(&scene, Overrides::default(), &mid), Ok(None));
+    // the stage under way is one its run had begun: it may not change; the next one may
+    let under_way = Scene::from_toml(&scene_text().replace("pressure = 3e6", "pressure = 4e6"), "m").unwrap();
+    let e = runner::checkpoint_matches(&under_way, Overrides::default(), &mid).unwrap_err();
+    assert!(e.contains("stages[1]") && e.contains("from 3 on may change"), "{e}");
+    let next = Scene::from_toml(&scene_text().replace("hold = \"stress\"", "hold = \"strain\""), "m").unwrap();
+    assert_eq!(runner::checkpoint_matches(&next, Overrides::default(), &mid), Ok(Some(3)));
     let again = tempfile::tempdir().unwrap();
     let options = RunOptions {
         checkpoint_dir: Some(again.path().to_path_buf()),
