@@ -855,7 +855,8 @@ pub fn checkpoint_matches(
         ));
     }
     let mine = effective_scene(scene, overrides).map_err(|e| e.to_string())?.canonical_json();
-    if mine.to_string() == checkpoint.scene {
+    let text = mine.to_string();
+    if text == checkpoint.scene {
         return Ok(None);
     }
     let theirs: serde_json::Value = serde_json::from_str(&checkpoint.scene).unwrap_or_default();
@@ -875,8 +876,8 @@ pub fn checkpoint_matches(
     if mine.len() < begun {
         return Err(format!("the checkpoint's run had begun {begun} stages, this scene has {}", mine.len()));
     }
-    for i in 0..begun {
-        if let Some(differs) = theirs.get(i).and_then(|t| first_difference(t, &mine[i], &format!("stages[{i}]"))) {
+    for (i, (t, m)) in theirs.iter().zip(&mine).enumerate().take(begun) {
+        if let Some(differs) = first_difference(t, m, &format!("stages[{i}]")) {
             return Err(format!(
                 "the checkpoint was made by another scene (first difference at {differs}, in a stage its run had begun; only the stages from {} on may change)",
                 begun + 1
