@@ -831,6 +831,11 @@ pub fn resume_or_stop(
     let scene = effective_scene(scene, overrides).map_err(Stopped::before_start)?;
     let mut state = checkpoint.state;
     state.restarted_from_step = Some(state.sim.step_count);
+    // the run's own directory holds a checkpoint from its start on (a restart that stops
+    // before its first stage end can be restarted from there), made by this run's scene
+    let at_start = state.last_checkpoint_step;
+    save_checkpoint(&scene, overrides, options, &mut state, CHECKPOINT_FILE).map_err(Stopped::before_start)?;
+    state.last_checkpoint_step = at_start;
     drive(&scene, overrides, &mut state, options, observer)
 }
 
@@ -932,17 +937,28 @@ impl Context<'_> {
     }
 
     fn save(&self, state: &mut RunState, name: &str) -> Result<(), RunError> {
-        let Some(dir) = &self.options.checkpoint_dir else { return Ok(()) };
-        let path = dir.join(name);
-        state.last_checkpoint_step = state.sim.step_count;
-        let c = Checkpoint {
-            cemdem_version: env!("CARGO_PKG_VERSION").into(),
-            scene: self.scene.canonical_json().to_string(),
-            overrides: self.overrides,
-            state: state.clone(),
-        };
-        checkpoint::write(&path, &c).map_err(|e| RunError::Checkpoint { path: path.display().to_string(), source: e })
+        save_checkpoint(self.scene, self.overrides, self.options, state, name)
     }
+}
+
+/// Write `state` as the checkpoint `name` in the run's checkpoint directory (none: nothing).
+fn save_checkpoint(
+    scene: &Scene,
+    overrides: Overrides,
+    options: &RunOptions,
+    state: &mut RunState,
+    name: &str,
+) -> Result<(), RunError> {
+    let Some(dir) = &options.checkpoint_dir else { return Ok(()) };
+    let path = dir.join(name);
+    state.last_checkpoint_step = state.sim.step_count;
+    let c = Checkpoint {
+        cemdem_version: env!("CARGO_PKG_VERSION").into(),
+        scene: scene.canonical_json().to_string(),
+        overrides,
+        state: state.clone(),
+    };
+    checkpoint::write(&path, &c).map_err(|e| RunError::Checkpoint { path: path.display().to_string(), source: e })
 }
 
 /// The stages from `state.stage` on; on a stop, the summary as it stood when the failing
