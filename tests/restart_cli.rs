@@ -33,6 +33,15 @@ fn run(scene: &Path, out: &Path, threads: usize, extra: &[&str]) -> std::process
         .unwrap()
 }
 
+/// The staged scene in `dir` and the directory of its finished run (2 threads).
+fn finished_staged_run(dir: &Path) -> (PathBuf, PathBuf) {
+    let scene = staged_scene(dir);
+    let whole = dir.join("whole");
+    let o = run(&scene, &whole, 2, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    (scene, whole)
+}
+
 fn json(path: &Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))).unwrap()
 }
@@ -84,10 +93,7 @@ fn a_restarted_run_is_bit_identical_to_an_uninterrupted_one() {
 #[test]
 fn bad_checkpoints_exit_2_with_the_reason() {
     let dir = tmpdir("badckpt");
-    let scene = staged_scene(&dir);
-    let whole = dir.join("whole");
-    let o = run(&scene, &whole, 2, &[]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (scene, whole) = finished_staged_run(&dir);
     let good = std::fs::read(whole.join("after_3.ckpt")).unwrap();
     let mut flipped = good.clone();
     let k = flipped.len() / 2;
@@ -146,10 +152,7 @@ fn bad_checkpoints_exit_2_with_the_reason() {
 #[test]
 fn a_restart_goes_on_with_changed_stages_its_run_had_not_begun() {
     let dir = tmpdir("restart-changed");
-    let scene = staged_scene(&dir);
-    let whole = dir.join("whole");
-    let o = run(&scene, &whole, 2, &[]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (scene, whole) = finished_staged_run(&dir);
     // stage 5 changed, a stage 7 added (the checkpoint was made after stage 4)
     let text = std::fs::read_to_string(&scene).unwrap();
     let changed = text
