@@ -1784,8 +1784,14 @@ struct PackAtStop {
 fn half_correction_gain(check_seconds: f64, bulk_stiffness: f64, target: f64) -> Option<f64> {
     let g = 0.5 * target.abs() / (bulk_stiffness * check_seconds);
     (g.is_finite() && g > 0.0).then(|| {
-        let unit = 10f64.powf(g.log10().floor());
-        (g / unit).floor() * unit
+        // the leading digit over a power of ten, so that 0.3 prints as 0.3
+        let k = g.log10().floor() as i32;
+        let digit = (g / 10f64.powi(k)).floor().clamp(1.0, 9.0);
+        if k < 0 {
+            digit / 10f64.powi(-k)
+        } else {
+            digit * 10f64.powi(k)
+        }
     })
 }
 
@@ -2080,6 +2086,13 @@ mod tests {
             advice.contains("e.g. to 2") && !advice.contains("stiffness,") && !advice.contains("broke"),
             "{advice}"
         );
+        // the gain is rounded down to one digit, printed as the user would write it
+        let half = |k_times_dt: f64| half_correction_gain(1.0, k_times_dt, 1.0).map(|g| g.to_string());
+        assert_eq!(
+            [0.5 / 0.35, 0.5 / 25.0, 0.5 / 0.0197, 0.5, 0.5 / 7e-4].map(half).map(Option::unwrap),
+            ["0.3", "20", "0.01", "1", "0.0007"]
+        );
+        assert_eq!((half(0.0), half(f64::NAN)), (None, None));
         let undefined = advice_with_swings(f64::NAN, 0.0, 0.15, 1.0, &TargetSwings::default());
         assert!(undefined.contains("undefined (no contact forces)") && !undefined.contains("NaN"), "{undefined}");
     }
