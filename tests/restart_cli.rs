@@ -176,6 +176,13 @@ fn a_restart_goes_on_with_changed_stages_its_run_had_not_begun() {
         a["curve"].as_array().unwrap().iter().map(|p| p["target_pressure"].as_f64().unwrap()).collect();
     assert_eq!(targets, [1e6, 2e6, 5e6, 12e6, 20e6, 30e6]);
     assert_eq!(final_state(&restarted), final_state(&fresh));
+    // a restart writes its own checkpoint as it starts (one that stops before its first stage
+    // end can be restarted from its own directory): a finished run restarted with nothing left
+    // to run still leaves one, of the state it was given
+    let again = dir.join("again");
+    let o = run(&scene, &again, 1, &["--restart", whole.join("checkpoint.ckpt").to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(final_state(&again), final_state(&whole));
     std::fs::remove_dir_all(&dir).ok();
 }
 
