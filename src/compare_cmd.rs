@@ -93,6 +93,7 @@ pub fn run(a: CompareArgs) -> anyhow::Result<()> {
                     seed: None,
                     quiet: a.quiet,
                     restart: None,
+                    allow_changed_stages: false,
                     checkpoint_every: None,
                     table_dir: a.table_dir,
                     rerun: None,

@@ -138,6 +138,10 @@ cemdem run hydrostatic-uncemented --out out/hydro2 --restart out/hydro/checkpoin
         /// Continue from a checkpoint written by a run of the same scene (DIR/checkpoint.ckpt)
         #[arg(long, value_name = "CKPT")]
         restart: Option<PathBuf>,
+        /// With --restart: accept a scene whose stages differ from the checkpoint's from a stage
+        /// its run had not begun on (changed, added or removed), and go on with this scene's
+        #[arg(long, requires = "restart")]
+        allow_changed_stages: bool,
         /// Also replace DIR/checkpoint.ckpt every K steps (besides every stage end)
         #[arg(long, value_name = "K")]
         checkpoint_every: Option<u64>,
@@ -320,6 +324,7 @@ fn main() -> ExitCode {
             seed,
             quiet,
             restart,
+            allow_changed_stages,
             checkpoint_every,
             table_dir,
             rerun,
@@ -336,6 +341,7 @@ fn main() -> ExitCode {
                     seed: *seed,
                     quiet: *quiet,
                     restart: restart.as_deref(),
+                    allow_changed_stages: *allow_changed_stages,
                     checkpoint_every: *checkpoint_every,
                     table_dir: table_dir.as_deref(),
                     rerun: dest,

@@ -141,6 +141,8 @@ pub struct RunArgs<'a> {
     pub seed: Option<u64>,
     pub quiet: bool,
     pub restart: Option<&'a Path>,
+    /// `--allow-changed-stages`: the stages the checkpoint's run had not begun may differ
+    pub allow_changed_stages: bool,
     pub checkpoint_every: Option<u64>,
     /// where contact-law tables are cached (None: the runner's default)
     pub table_dir: Option<&'a Path>,
@@ -386,10 +388,22 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
                     path.display()
                 ))
             })?;
-            if let Some(stage) = changed {
+            if let Some(changed) = changed {
+                if !a.allow_changed_stages {
+                    return Err(InputError(format!(
+                        "--restart {}: the checkpoint was made by another scene (first difference at {}, in stage {}, which its run had not begun); restart with the scene that made it, or add --allow-changed-stages to go on with this scene's stages from stage {}",
+                        path.display(),
+                        changed.at,
+                        changed.first,
+                        changed.first
+                    ))
+                    .into());
+                }
                 eprintln!(
-                    "note: --restart {}: this scene differs from the checkpoint's from stage {stage} on, which its run had not begun; it goes on from step {} with this scene's stages",
+                    "note: --restart {}: this scene differs from the checkpoint's from stage {} on (first difference at {}), which its run had not begun; it goes on from step {} with this scene's stages",
                     path.display(),
+                    changed.first,
+                    changed.at,
                     c.state.sim.step_count
                 );
             }

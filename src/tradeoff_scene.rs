@@ -212,6 +212,7 @@ pub fn run(a: TradeoffArgs) -> anyhow::Result<()> {
             seed: None,
             quiet: true,
             restart: None,
+            allow_changed_stages: false,
             checkpoint_every: None,
             table_dir: a.table_dir,
             rerun: None,

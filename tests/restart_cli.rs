@@ -163,7 +163,16 @@ fn a_restart_goes_on_with_changed_stages_its_run_had_not_begun() {
     std::fs::write(&other, changed).unwrap();
     let ckpt = whole.join("after_3.ckpt");
     let restarted = dir.join("restarted");
+    // asked for: without --allow-changed-stages it is another scene (exit 2, nothing written)
     let o = run(&other, &restarted, 2, &["--restart", ckpt.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("another scene") && err.contains("stages[4].") && err.contains("--allow-changed-stages"),
+        "{err}"
+    );
+    assert!(!restarted.exists(), "a refused restart wrote its output");
+    let o = run(&other, &restarted, 2, &["--restart", ckpt.to_str().unwrap(), "--allow-changed-stages"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     assert!(err.contains("differs from the checkpoint's from stage 5 on"), "{err}");

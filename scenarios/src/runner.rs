@@ -845,14 +845,14 @@ pub fn resume_or_stop(
 /// stages it has not begun may differ, be added or be removed: a run stopped with a diagnosis
 /// restarts from its last stage-end checkpoint with the setting the diagnosis names, and a
 /// finished run goes on with more stages — the same state as a fresh run of the new scene
-/// reaches there, so the restarted run equals that run bit for bit. `Ok(Some(n))`: stage `n`
-/// (counted from 1) is the first that differs from the checkpoint's scene; `Err` says how it
-/// differs.
+/// reaches there, so the restarted run equals that run bit for bit (the CLI asks for
+/// `--allow-changed-stages` to accept it). `Ok(Some(..))`: where the stages first differ from
+/// the checkpoint's scene; `Err` says how it differs where it may not.
 pub fn checkpoint_matches(
     scene: &Scene,
     overrides: Overrides,
     checkpoint: &Checkpoint,
-) -> Result<Option<usize>, String> {
+) -> Result<Option<ChangedStages>, String> {
     if checkpoint.overrides != overrides {
         return Err(format!(
             "the checkpoint was made with overrides {:?}, this run asks for {:?}",
@@ -889,7 +889,24 @@ pub fn checkpoint_matches(
             ));
         }
     }
-    Ok((begun..theirs.len().max(mine.len())).find(|&i| theirs.get(i) != mine.get(i)).map(|i| i + 1))
+    let first = (begun..theirs.len().max(mine.len())).find(|&i| theirs.get(i) != mine.get(i));
+    Ok(first.map(|i| {
+        let at = match (theirs.get(i), mine.get(i)) {
+            (Some(t), Some(m)) => first_difference(t, m, &format!("stages[{i}]")),
+            _ => None,
+        };
+        let at = at.unwrap_or_else(|| format!("stages (length {} vs {})", theirs.len(), mine.len()));
+        ChangedStages { first: i + 1, at }
+    }))
+}
+
+/// Where a scene's stages first differ from a checkpoint's, past the stages its run had begun.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ChangedStages {
+    /// the first differing stage, counted from 1
+    pub first: usize,
+    /// the first differing key (`stages[i].…`, counted from 0 as in the canonical scene)
+    pub at: String,
 }
 
 fn first_difference(a: &serde_json::Value, b: &serde_json::Value, path: &str) -> Option<String> {

@@ -44,7 +44,8 @@ fn a_mid_stage_checkpoint_continues_bit_for_bit() {
     let e = runner::checkpoint_matches(&under_way, Overrides::default(), &mid).unwrap_err();
     assert!(e.contains("stages[1]") && e.contains("from 3 on may change"), "{e}");
     let next = Scene::from_toml(&scene_text().replace("hold = \"stress\"", "hold = \"strain\""), "m").unwrap();
-    assert_eq!(runner::checkpoint_matches(&next, Overrides::default(), &mid), Ok(Some(3)));
+    let changed = runner::checkpoint_matches(&next, Overrides::default(), &mid).unwrap().unwrap();
+    assert_eq!((changed.first, changed.at.as_str()), (3, "stages[2].hold"));
     let again = tempfile::tempdir().unwrap();
     let options = RunOptions {
         checkpoint_dir: Some(again.path().to_path_buf()),
