@@ -761,7 +761,8 @@ pub struct Stopped {
     /// the step it stopped at
     pub step: u64,
     /// the pack where it stopped, measured as a curve point is (the stopped stage's kind, not
-    /// equilibrated); None before the first stage and where a measure is not finite
+    /// equilibrated); None before the first stage, for an unstable stop, and where a measure
+    /// is not finite
     pub state: Option<CurvePoint>,
 }
 
