@@ -7,12 +7,12 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 mod common;
-use common::{cemdem, root, tmpdir, venv_with};
+use common::{assert_bad_scenes_exit_2, json, root, run_scene, shipped_head, tmpdir, venv_with};
 
 /// The shipped cemented scene cut short: 5 and 10 MPa, epoxy, a checkpoint, 12 and 15 MPa.
 fn short_cement_scene(dir: &Path) -> PathBuf {
     let text = std::fs::read_to_string(root().join("scenarios/cement-epoxy.toml")).unwrap();
-    let head = text.split("[[stage]]").next().unwrap();
+    let head = shipped_head("cement-epoxy");
     let cement = text.split("[[stage]]                  # the epoxy sets at 20 MPa").nth(1).unwrap();
     let cement = cement.split("[[stage]]").next().unwrap();
     let stages = format!(
@@ -27,20 +27,7 @@ fn short_cement_scene(dir: &Path) -> PathBuf {
 }
 
 fn run(scene: &Path, out: &Path, threads: usize, extra: &[&str]) -> std::process::Output {
-    cemdem()
-        .env("CEMDEM_TABLE_DIR", root().join("target/tables"))
-        .arg("run")
-        .arg(scene)
-        .arg("--out")
-        .arg(out)
-        .args(["--particles", "300", "--threads", &threads.to_string(), "--quiet"])
-        .args(extra)
-        .output()
-        .unwrap()
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
+    run_scene(scene, out, 300, threads, extra)
 }
 
 /// Positions, velocities and every bond's state of the run's final checkpoint, as bits.
@@ -140,7 +127,7 @@ fn bad_cement_stages_exit_2_naming_the_key() {
     let dir = tmpdir("badcement");
     let base = std::fs::read_to_string(short_cement_scene(&dir)).unwrap();
     let first_two = "[[stage]]\nkind = \"compact\"\npressure = \"5 MPa\"\n\n[[stage]]\nkind = \"compact\"\npressure = \"10 MPa\"\n\n";
-    for (from, to, key) in [
+    let cases = [
         (first_two, "", "stage[1].kind"),
         ("volume_fraction = 0.10", "volume_fraction = 1.5", "stage[3].volume_fraction"),
         ("volume_fraction = 0.10", "volume_fraction = 0", "stage[3].volume_fraction"),
@@ -155,17 +142,8 @@ fn bad_cement_stages_exit_2_naming_the_key() {
             "fidelity = \"table\"\nafter_failure = \"confined\"\ncrack_friction = -0.1",
             "stage[3].crack_friction",
         ),
-    ] {
-        assert!(base.contains(from), "{from}");
-        let scene = dir.join("s.toml");
-        std::fs::write(&scene, base.replacen(from, to, 1)).unwrap();
-        let out = dir.join("o");
-        let o = run(&scene, &out, 1, &[]);
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{key}: {err}");
-        assert!(err.contains(key), "{key}: {err}");
-        assert!(!out.exists(), "{key}: nothing may be written");
-    }
+    ];
+    assert_bad_scenes_exit_2(&dir, &base, &cases, |scene, out| run(scene, out, 1, &[]));
     std::fs::remove_dir_all(&dir).ok();
 }
 

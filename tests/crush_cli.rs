@@ -6,12 +6,11 @@
 use std::path::{Path, PathBuf};
 
 mod common;
-use common::{cemdem, root, tmpdir};
+use common::{json, root, run_scene, shipped_head, tmpdir};
 
 /// crush-uncemented cut short with σ0 = 1.2 GPa: 2, 5 MPa, a checkpoint, 8, 10 MPa.
 fn short_crush_scene(dir: &Path) -> PathBuf {
-    let text = std::fs::read_to_string(root().join("scenarios/crush-uncemented.toml")).unwrap();
-    let head = text.split("[[stage]]").next().unwrap();
+    let head = shipped_head("crush-uncemented");
     let (before, after) = head.split_once("characteristic_strength = ").unwrap();
     let after = after.split_once('\n').unwrap().1;
     let head = format!("{before}characteristic_strength = \"1.2 GPa\"\n{after}");
@@ -25,19 +24,7 @@ fn short_crush_scene(dir: &Path) -> PathBuf {
 }
 
 fn run(scene: &Path, out: &Path, threads: usize, extra: &[&str]) -> std::process::Output {
-    cemdem()
-        .arg("run")
-        .arg(scene)
-        .arg("--out")
-        .arg(out)
-        .args(["--particles", "250", "--threads", &threads.to_string(), "--quiet"])
-        .args(extra)
-        .output()
-        .unwrap()
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
+    run_scene(scene, out, 250, threads, extra)
 }
 
 /// Ids, parents, positions (bits) of the final checkpoint.

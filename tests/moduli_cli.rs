@@ -5,7 +5,7 @@
 use std::path::Path;
 
 mod common;
-use common::{cemdem, root, tmpdir};
+use common::{root, run_scene, tmpdir};
 
 const KEYS: [&str; 11] = [
     "cement_fraction",
@@ -32,16 +32,7 @@ fn scene(dir: &Path) -> std::path::PathBuf {
 }
 
 fn run(scene: &Path, out: &Path, threads: usize, extra: &[&str]) -> std::process::Output {
-    cemdem()
-        .env("CEMDEM_TABLE_DIR", root().join("target/tables"))
-        .arg("run")
-        .arg(scene)
-        .arg("--out")
-        .arg(out)
-        .args(["--particles", "300", "--threads", &threads.to_string(), "--quiet"])
-        .args(extra)
-        .output()
-        .unwrap()
+    run_scene(scene, out, 300, threads, extra)
 }
 
 fn moduli(dir: &Path) -> Vec<serde_json::Value> {

@@ -5,12 +5,11 @@
 use std::path::{Path, PathBuf};
 
 mod common;
-use common::{cemdem, root, tmpdir};
+use common::{assert_bad_scenes_exit_2, cemdem, json, run_scene, shipped_head, tmpdir};
 
 /// The shipped hydrostatic scene cut to 1, 2, 5 MPa, a checkpoint stage, then 10 and 20 MPa.
 fn staged_scene(dir: &Path) -> PathBuf {
-    let text = std::fs::read_to_string(root().join("scenarios/hydrostatic-uncemented.toml")).unwrap();
-    let head = text.split("[[stage]]").next().unwrap();
+    let head = shipped_head("hydrostatic-uncemented");
     let stages =
         "[[stage]]\nkind = \"compact\"\npressure = 1e6\n\n[[stage]]\nkind = \"compact\"\npressure = \"2 MPa\"\n\n\
 [[stage]]\nkind = \"compact\"\npressure = 5e6\n\n[[stage]]\nkind = \"checkpoint\"\nfile = \"after_3.ckpt\"\n\n\
@@ -22,15 +21,7 @@ fn staged_scene(dir: &Path) -> PathBuf {
 }
 
 fn run(scene: &Path, out: &Path, threads: usize, extra: &[&str]) -> std::process::Output {
-    cemdem()
-        .arg("run")
-        .arg(scene)
-        .arg("--out")
-        .arg(out)
-        .args(["--particles", "300", "--threads", &threads.to_string(), "--quiet"])
-        .args(extra)
-        .output()
-        .unwrap()
+    run_scene(scene, out, 300, threads, extra)
 }
 
 /// The staged scene in `dir` and the directory of its finished run (2 threads).
@@ -40,10 +31,6 @@ fn finished_staged_run(dir: &Path) -> (PathBuf, PathBuf) {
     let o = run(&scene, &whole, 2, &[]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     (scene, whole)
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_slice(&std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))).unwrap()
 }
 
 /// Vectors as the bits of their components.
@@ -199,23 +186,14 @@ fn a_restart_goes_on_with_changed_stages_its_run_had_not_begun() {
 fn staged_scene_mistakes_exit_2_naming_the_stage_key() {
     let dir = tmpdir("badstage");
     let base = std::fs::read_to_string(staged_scene(&dir)).unwrap();
-    for (from, to, key) in [
+    let cases = [
         ("kind = \"compact\"\npressure = 5e6", "kind = \"compress\"\npressure = 5e6", "stage[3].kind"),
         ("pressure = 5e6", "", "stage[3].pressure"),
         ("pressure = 5e6", "pressure = -5e6", "stage[3].pressure"),
         ("pressure = 5e6", "pressure = 5e6\nholdd = 1", "stage[3].holdd"),
         ("kind = \"compact\"\npressure = 1e6", "kind = \"relax\"", "stage[1].kind"),
-    ] {
-        let scene = dir.join("s.toml");
-        assert!(base.contains(from));
-        std::fs::write(&scene, base.replacen(from, to, 1)).unwrap();
-        let out = dir.join("o");
-        let o = run(&scene, &out, 1, &[]);
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{key}: {err}");
-        assert!(err.contains(key), "{key}: {err}");
-        assert!(!out.exists(), "{key}: nothing may be written");
-    }
+    ];
+    assert_bad_scenes_exit_2(&dir, &base, &cases, |scene, out| run(scene, out, 1, &[]));
     std::fs::remove_dir_all(&dir).ok();
 }
 
