@@ -242,14 +242,15 @@ fn strongly_damped_packs_run_stably_at_the_default_safety() {
     }
 }
 
-/// A low target makes the servo overshoot: the pack's stiffness falls more slowly than the
-/// pressure, so at 30 kPa the default gain (500/s per unit relative error) over-corrects at
-/// nearly every check and the stress swings across its target for ever — a 100-grain pack
-/// crossed it at 97% of its checks. Such a stage is diagnosed as an overshooting servo (not
-/// "raise servo_gain", not "a gas", which the old advice said), naming the stage's own
-/// `servo_gain`; with that set to a fifth of the default the same stage settles at its target.
+/// A low target settles at the default gain: the pack's stiffness falls more slowly than its
+/// pressure, so a fixed relative gain corrects harder the lower the target, and at 30 kPa the
+/// default (500/s per unit relative error) used to over-correct at nearly every check — a
+/// 100-grain pack crossed its target at 97% of its checks and stopped as an overshooting servo.
+/// The servo now holds its gain to what the pack's stiffness allows
+/// (`StressServo::limited_by_stiffness`). A stage that runs out of steps stops with its state in
+/// `partial_summary.json`, as the message gives it; a negative gain is refused.
 #[test]
-fn a_servo_overshooting_a_low_target_is_told_to_lower_the_stages_gain() {
+fn a_low_target_settles_at_the_default_gain_held_by_the_packs_stiffness() {
     let dir = tmpdir("low-target");
     let scene_with = |stage_keys: &str| {
         format!(
@@ -270,10 +271,15 @@ pressure = "30 kPa"
         (o, out)
     };
     let (o, out) = run("default-gain", "max_steps = 400000");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let p = doc["curve"][0]["pressure"].as_f64().unwrap();
+    assert!((p / 30e3 - 1.0).abs() < 0.01, "ended at {p:e} Pa");
+
+    let (o, out) = run("out-of-steps", "max_steps = 2000");
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("the servo overshoots") && err.contains("stage[1].servo_gain"), "{err}");
-    assert!(err.contains("e.g. to 100") && !err.contains("raise"), "{err}");
+    assert!(err.contains("did not reach equilibrium within 2000 steps"), "{err}");
     let doc: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("partial_summary.json")).unwrap()).unwrap();
     assert_eq!(doc["stopped"]["cause"], "not_equilibrated", "{}", doc["stopped"]);
@@ -283,12 +289,6 @@ pressure = "30 kPa"
     assert_eq!(at_stop["steps"], doc["stopped"]["step"], "{at_stop}");
     let pressure = at_stop["pressure"].as_f64().unwrap();
     assert!(err.contains(&format!("pressure {pressure:.4e} Pa")), "{pressure} Pa at the stop: {err}");
-
-    let (o, out) = run("lower-gain", "servo_gain = 100");
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
-    let p = doc["curve"][0]["pressure"].as_f64().unwrap();
-    assert!((p / 30e3 - 1.0).abs() < 0.01, "ended at {p:e} Pa");
 
     let (o, out) = run("negative-gain", "servo_gain = -100");
     let err = String::from_utf8_lossy(&o.stderr);

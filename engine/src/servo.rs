@@ -40,6 +40,35 @@ pub struct StressServo {
     pub scale: f64,
 }
 
+/// The servo's loop gain `λ`: the fraction of a relative stress error that one servo check
+/// removes, for a pack of bulk modulus `bulk_modulus` (Pa) held at the stress scale `scale`
+/// (`|p*|`, Pa), at gain `gain` (1/s) and a check every `check_seconds`. Hydrostatic control
+/// strains each of the three axes at `g e` for a relative error `e`, a volumetric strain rate of
+/// `3 g e`, so one check moves the pressure by `3 K g e Δt`:
+///
+/// `λ = 3 g Δt K / |p*|`.
+///
+/// Control of fewer axes moves a stress by `C11 + C12` (two axes, as in triaxial lateral control)
+/// or `C11` (one axis) times the strain. Both are below `3K` in an isotropic pack whose shear
+/// modulus is below `1.5 K`, so `λ` bounds their loop gain too. Below 1 the error shrinks
+/// monotonically. Between 1 and 2 it changes sign at every check and still shrinks. Above 2
+/// each correction overshoots by more than the error it removes, and the servo swings ever wider
+/// (while the pack's stiffness allows).
+pub fn loop_gain(gain: f64, check_seconds: f64, bulk_modulus: f64, scale: f64) -> f64 {
+    3.0 * gain * check_seconds * bulk_modulus / scale
+}
+
+/// The gain, 1/s, at which the loop gain ([`loop_gain`]) is `lambda`.
+pub fn gain_for_loop_gain(lambda: f64, check_seconds: f64, bulk_modulus: f64, scale: f64) -> f64 {
+    lambda * scale / (3.0 * check_seconds * bulk_modulus)
+}
+
+/// The largest loop gain ([`loop_gain`]) the stiffness limit lets the servo run at
+/// ([`StressServo::limited_by_stiffness`]): each check removes at most half of the error, so the
+/// stress approaches its target without crossing it even where the contacts' viscous damping adds
+/// its immediate response to the elastic one.
+pub const MAX_LOOP_GAIN: f64 = 0.5;
+
 /// Off-diagonal index pairs in Voigt order: yz, xz, xy.
 const SHEAR_AXES: [(usize, usize); 3] = [(1, 2), (0, 2), (0, 1)];
 
@@ -75,6 +104,37 @@ impl StressServo {
             gain,
             max_strain_rate,
             scale,
+        }
+    }
+
+    /// The smallest stress scale of the stress-controlled components, Pa: `|σ*|` of a diagonal
+    /// component with a non-zero target, [`StressServo::scale`] of the others (None: every
+    /// component is strain controlled).
+    pub fn smallest_scale(&self) -> Option<f64> {
+        let diagonal = self.diagonal.iter().filter_map(|c| match c {
+            Control::Stress(t) if *t != 0.0 => Some(t.abs()),
+            Control::Stress(_) => Some(self.scale),
+            Control::Rate(_) => None,
+        });
+        let shear = self.shear.iter().filter_map(|c| matches!(c, Control::Stress(_)).then_some(self.scale));
+        diagonal.chain(shear).reduce(f64::min)
+    }
+
+    /// This servo with its gain held to what the pack's stiffness allows: at most the gain at
+    /// which one servo check (every `check_seconds`) would remove [`MAX_LOOP_GAIN`] of the
+    /// relative error of the component with the smallest stress scale, for a pack of bulk
+    /// modulus `bulk_modulus` ([`gain_for_loop_gain`]). A fixed relative gain corrects harder the
+    /// lower the target (a pack's stiffness falls more slowly than its pressure); this limit keeps
+    /// a low target or an unloading from overshooting while a target the gain suits runs as set
+    /// (the same gain, bit for bit). No stiffness (a gas) or no stress control: as it is.
+    pub fn limited_by_stiffness(&self, check_seconds: f64, bulk_modulus: f64) -> StressServo {
+        let limit = self
+            .smallest_scale()
+            .map(|s| gain_for_loop_gain(MAX_LOOP_GAIN, check_seconds, bulk_modulus, s))
+            .filter(|g| g.is_finite() && *g > 0.0);
+        match limit {
+            Some(g) if g < self.gain => StressServo { gain: g, ..*self },
+            _ => *self,
         }
     }
 
@@ -137,6 +197,32 @@ mod tests {
         let loaded = servo.velocity_gradient(&diag(1e3));
         assert_eq!(loaded.diagonal, DVec3::splat(2000.0), "expands, capped");
         assert!(servo.max_relative_error(&diag(0.0)).is_finite());
+    }
+
+    /// The limit lowers only a gain that would correct more than half the error per check, to
+    /// exactly the gain that corrects half of it; a gain below leaves the servo as it was.
+    #[test]
+    fn the_stiffness_limit_lowers_only_a_gain_that_would_overshoot() {
+        let servo = StressServo::hydrostatic(45.0, 10.0, 2000.0);
+        let (dt, k) = (2e-7, 5.7e9);
+        assert!(loop_gain(10.0, dt, k, 45.0) > 700.0);
+        let limited = servo.limited_by_stiffness(dt, k);
+        assert!((loop_gain(limited.gain, dt, k, 45.0) - MAX_LOOP_GAIN).abs() < 1e-12, "{}", limited.gain);
+        assert_eq!(StressServo { gain: servo.gain, ..limited }, servo, "only the gain changes");
+        let high = StressServo::hydrostatic(20e6, 500.0, 2000.0);
+        assert!(loop_gain(500.0, dt, k, 20e6) < MAX_LOOP_GAIN);
+        assert_eq!(high.limited_by_stiffness(dt, k), high);
+        // a gas, and a servo with nothing to servo, stay as they are
+        assert_eq!(servo.limited_by_stiffness(dt, 0.0), servo);
+        let mut strained = servo;
+        strained.diagonal = [Control::Rate(-1.0); 3];
+        strained.shear = [Control::Rate(0.0); 3];
+        assert_eq!(strained.smallest_scale(), None);
+        assert_eq!(strained.limited_by_stiffness(dt, k), strained);
+        // triaxial lateral control: the lateral targets set the scale
+        let mut triaxial = StressServo::stress(DVec3::new(20e6, 20e6, 0.0), 500.0, 2000.0);
+        triaxial.diagonal[2] = Control::Rate(-1.0);
+        assert_eq!(triaxial.smallest_scale(), Some(triaxial.scale.min(20e6)));
     }
 
     fn diag(s: f64) -> [[f64; 3]; 3] {

@@ -18,7 +18,11 @@ const R: f64 = 1e-4;
 const RHO: f64 = 2480.0;
 
 fn lattice(n: usize, overlap: f64) -> (Simulation, HertzMindlin) {
-    let law = HertzMindlin::new(66.9e9, 0.2766, 0.5, 0.5);
+    lattice_with_restitution(n, overlap, 0.5)
+}
+
+fn lattice_with_restitution(n: usize, overlap: f64, restitution: f64) -> (Simulation, HertzMindlin) {
+    let law = HertzMindlin::new(66.9e9, 0.2766, restitution, 0.5);
     let pack = common::lattice_pack(n, DVec3::splat(2.0 * R - overlap), R);
     let mut sim = Simulation::new(&pack, RHO, law, 2e-9, 0.2 * R);
     sim.options.local_damping = 0.7;
@@ -119,4 +123,42 @@ fn a_probe_stops_when_its_caller_asks() {
         assert_eq!(r.unwrap_err(), ProbeError::Stopped, "stop at call {stop_at} of {all}");
         assert_eq!(calls, stop_at);
     }
+}
+
+/// The servo's loop gain is `3 g Δt K/|p*|` ([`engine::servo::loop_gain`]): on the lattice, whose
+/// grains follow the cell's strain exactly, one servo check at gain `g` for a relative error `e`
+/// moves the relative error by `λ e`, with `K` the closed form's (and the uniform-strain sum's).
+/// The factor 3 is the three axes: the runner's advice once left it out and gave a gain three
+/// times too high. Without viscous damping (restitution 1): the contacts' damping adds a
+/// force proportional to the strain rate, which at e = 0.5 and this rate made the first check
+/// move the error by 1.8 λ (an immediate term, not a stiffness).
+#[test]
+fn one_servo_check_moves_the_stress_error_by_the_loop_gain() {
+    use engine::servo::{loop_gain, StressServo};
+    let overlap = 2e-6;
+    let (mut sim, law) = lattice_with_restitution(4, overlap, 1.0);
+    let (c11, c12, _, p) = closed_form(&law, overlap);
+    let k = (c11 + 2.0 * c12) / 3.0;
+    // the pack 1% above its target: the servo expands the cell
+    let target = p / 1.01;
+    let (gain, steps) = (2e4, 20);
+    let servo = StressServo::hydrostatic(target, gain, f64::INFINITY);
+    let stress = engine::servo::rows(&sim.contact_stress());
+    let before = (sim.pressure() - target) / target;
+    sim.strain_rate = servo.velocity_gradient(&stress);
+    for k in 0..steps {
+        if k + 1 == steps {
+            sim.step_recorded();
+        } else {
+            sim.step();
+        }
+    }
+    let after = (sim.pressure() - target) / target;
+    let check_seconds = steps as f64 * sim.dt;
+    let lambda = loop_gain(gain, check_seconds, k, target);
+    assert!(lambda > 0.05 && lambda < 0.5, "a loop gain the check resolves: {lambda}");
+    let measured = (before - after) / before;
+    assert!((measured / lambda - 1.0).abs() < 1e-2, "measured loop gain {measured} vs 3 g dt K / p* = {lambda}");
+    let uniform = engine::probe::uniform_strain_bulk_modulus(&sim);
+    assert!((loop_gain(gain, check_seconds, uniform, target) / lambda - 1.0).abs() < 1e-2);
 }

@@ -322,10 +322,11 @@ impl TargetSwings {
         self.crossings >= OVERSHOOTING && 100 * self.crossings >= self.checks
     }
 
-    /// Record one servo check's relative error of the mean stress.
-    fn record(&mut self, relative_error: f64, band: f64) {
+    /// Record one servo check's relative error of the mean stress; true where the stress
+    /// crossed from one side of the band to the other since the last check outside it.
+    fn record(&mut self, relative_error: f64, band: f64) -> bool {
         if !relative_error.is_finite() {
-            return;
+            return false;
         }
         self.checks += 1;
         // the swing is measured from the first crossing on: the stage's approach to its target
@@ -339,15 +340,17 @@ impl TargetSwings {
         } else if relative_error < -band {
             -1
         } else {
-            return;
+            return false;
         };
-        if self.side != 0 && side != self.side {
+        let crossed = self.side != 0 && side != self.side;
+        if crossed {
             if self.crossings == 0 {
                 (self.lowest, self.highest) = (relative_error, relative_error);
             }
             self.crossings += 1;
         }
         self.side = side;
+        crossed
     }
 }
 
@@ -1350,21 +1353,30 @@ fn probe_stage(
     Ok(record)
 }
 
+/// The servo gain a stage sets, or `[loading]`'s, 1/s (the servo may run lower where the pack's
+/// stiffness holds it: [`StressServo::limited_by_stiffness`]).
+fn stage_gain(stage: &Stage, l: &Loading) -> f64 {
+    match stage {
+        Stage::Compact(c) => c.equilibrium.servo_gain,
+        Stage::Relax(r) => r.equilibrium.servo_gain,
+        _ => None,
+    }
+    .unwrap_or(l.servo_gain)
+}
+
 /// The stage's servo, from its targets or the state at its start.
 fn stage_servo(stage: &Stage, scene: &Scene, sim: &Simulation) -> Option<StressServo> {
     let l = &scene.loading;
     let measured = || rows(&sim.contact_stress());
     match stage {
         Stage::Compact(c) => {
-            let gain = c.equilibrium.servo_gain.unwrap_or(l.servo_gain);
-            let mut s = StressServo::stress(DVec3::from_array(c.stress), gain, l.max_strain_rate);
+            let mut s = StressServo::stress(DVec3::from_array(c.stress), stage_gain(stage, l), l.max_strain_rate);
             s.shear = c.shear_stress.map(Control::Stress);
             Some(s)
         }
         Stage::Relax(r) if r.hold == Hold::Stress => {
             let m = measured();
-            let gain = r.equilibrium.servo_gain.unwrap_or(l.servo_gain);
-            Some(StressServo::stress(DVec3::new(m[0][0], m[1][1], m[2][2]), gain, l.max_strain_rate))
+            Some(StressServo::stress(DVec3::new(m[0][0], m[1][1], m[2][2]), stage_gain(stage, l), l.max_strain_rate))
         }
         Stage::Relax(_) => None,
         Stage::Checkpoint(_) | Stage::Cement(_) | Stage::Probe(_) | Stage::Snapshot(_) | Stage::Restore(_) => {
@@ -1388,7 +1400,7 @@ fn stage_servo(stage: &Stage, scene: &Scene, sim: &Simulation) -> Option<StressS
             Some(StressServo {
                 diagonal,
                 shear: [shear; 3],
-                gain: l.servo_gain,
+                gain: stage_gain(stage, l),
                 max_strain_rate: l.max_strain_rate,
                 scale: if scale > 0.0 { scale } else { engine::servo::ZERO_TARGET_SCALE },
             })
@@ -1556,8 +1568,21 @@ fn run_stage_to_equilibrium(
         let stress = rows(&sim.contact_stress());
         let pressure = (stress[0][0] + stress[1][1] + stress[2][2]) / 3.0;
         observer.progress(number, pressure, sim.step_count);
-        if let Some(target) = stage.target_pressure().filter(|t| *t != 0.0) {
-            progress.swings.record((pressure - target) / target.abs(), band);
+        let crossed = match stage.target_pressure().filter(|t| *t != 0.0) {
+            Some(target) => progress.swings.record((pressure - target) / target.abs(), band),
+            None => false,
+        };
+        // the servo's gain held to what the pack's stiffness allows, judged again every
+        // STIFFNESS_CHECKS checks and whenever the stress crossed its target (the gain stays in
+        // the stage's progress, so a restart goes on with it)
+        let check_seconds = l.check_interval as f64 * sim.dt;
+        let checks_in_stage = (sim.step_count - progress.start_step) / l.check_interval.max(1);
+        if let Some(servo) = progress.servo.as_mut().filter(|s| s.smallest_scale().is_some()) {
+            if crossed || checks_in_stage % STIFFNESS_CHECKS == 1 {
+                let stiffness = engine::probe::uniform_strain_bulk_modulus(sim);
+                let as_set = StressServo { gain: stage_gain(stage, l), ..*servo };
+                servo.gain = as_set.limited_by_stiffness(check_seconds, stiffness).gain;
+            }
         }
         let progress = &*progress;
         let mut sample = None;
@@ -1627,8 +1652,8 @@ fn run_stage_to_equilibrium(
                 band,
                 unbalanced_force: ufr_limit,
                 safety: scene.time.safety,
-                servo_gain: progress.servo.as_ref().map_or(l.servo_gain, |s| s.gain),
-                check_seconds: l.check_interval as f64 * sim.dt,
+                servo_gain: stage_gain(stage, l),
+                effective_gain: progress.servo.as_ref().map_or(stage_gain(stage, l), |s| s.gain),
                 stage_sets: equilibrium,
             };
             let pack = PackAtStop {
@@ -1759,8 +1784,9 @@ struct EquilibriumLimits {
     safety: f64,
     /// the stage's servo gain, 1/s
     servo_gain: f64,
-    /// simulated time between two servo checks (`loading.check_interval` steps), s
-    check_seconds: f64,
+    /// the gain the servo ran at in the last check: the stage's, or lower where the pack's
+    /// stiffness held it ([`StressServo::limited_by_stiffness`]), 1/s
+    effective_gain: f64,
     /// the settings the stage sets itself (the others are `[loading]`'s)
     stage_sets: crate::stage::Equilibrium,
 }
@@ -1794,13 +1820,9 @@ struct PackAtStop {
     bonds_broken_in_stage: usize,
 }
 
-/// The servo gain, 1/s, that keeps a servo check's correction to half the stress error: at
-/// gain `g` a check (every `check_seconds`) strains the cell by `g e Δt` for a relative error
-/// `e`, which moves the stress by `K g e Δt`, i.e. the error by `λ e` with the loop gain
-/// `λ = g Δt K/|p*|` — above 2 each correction overshoots by more than the error it corrects.
-/// Rounded down to one significant digit; None without a stiffness or a target.
-fn half_correction_gain(check_seconds: f64, bulk_stiffness: f64, target: f64) -> Option<f64> {
-    let g = 0.5 * target.abs() / (bulk_stiffness * check_seconds);
+/// `g` rounded down to one significant digit, as a user would write it (0.3, not
+/// 0.30000000000000004); None for a gain that is not finite and positive.
+fn one_digit_below(g: f64) -> Option<f64> {
     (g.is_finite() && g > 0.0).then(|| {
         // the leading digit over a power of ten, so that 0.3 prints as 0.3
         let k = g.log10().floor() as i32;
@@ -1812,6 +1834,12 @@ fn half_correction_gain(check_seconds: f64, bulk_stiffness: f64, target: f64) ->
         }
     })
 }
+
+/// Servo checks between two judgements of the servo's gain against the pack's stiffness
+/// (besides every check at which the stress crossed its target): each costs a pass over the
+/// pairs (`engine::probe::uniform_strain_bulk_modulus`), and judged every check they cost 3–12%
+/// of a 1000-grain compaction (measured once).
+const STIFFNESS_CHECKS: u64 = 10;
 
 /// Above this multiple of its limit, an unbalanced-force ratio at the end of a stage means the
 /// pack never came to rest (rather than settling slowly).
@@ -1839,26 +1867,27 @@ fn not_equilibrated(
     };
     let default_safety = TimeSpec::default().safety;
     let restless = m.unbalanced_force_ratio >= NEVER_AT_REST * limits.unbalanced_force;
+    // the servo ran below the stage's gain: the pack's stiffness held it (`limited_by_stiffness`)
+    let held = limits.effective_gain < limits.servo_gain;
+    let held_at = || {
+        format!(
+            "{:.2e}/s, held there by the pack's bulk stiffness (now {:.2e} Pa by the uniform-strain sum): at most half the stress error corrected per servo check",
+            limits.effective_gain, pack.bulk_stiffness
+        )
+    };
     let advice = if swings.overshooting() {
         let key = limits.key(number, "servo_gain");
-        // the gain the pack's stiffness allows, where the stiffness explains the overshoot
-        let target = stage.target_pressure().unwrap_or(f64::NAN);
-        let loop_gain = limits.servo_gain * limits.check_seconds * pack.bulk_stiffness / target.abs();
-        let stiffness = half_correction_gain(limits.check_seconds, pack.bulk_stiffness, target)
-            .filter(|g| loop_gain > 1.0 && *g < limits.servo_gain);
-        let (gain, why) = match stiffness {
-            Some(g) => (
-                g,
-                format!(
-                    " (the pack's bulk stiffness, {:.2e} Pa by the uniform-strain sum, makes each servo check correct {} times the stress error at this gain, against at most half of it at {g})",
-                    pack.bulk_stiffness,
-                    if loop_gain >= 10.0 { format!("{loop_gain:.0}") } else { format!("{loop_gain:.2}") }
-                ),
-            ),
-            None => (limits.servo_gain / 5.0, String::new()),
+        let gain = one_digit_below(limits.effective_gain / 5.0).unwrap_or(limits.effective_gain / 5.0);
+        let cause = if held {
+            format!(
+                "even at {} — the pack's own motion carries it past the target (grains losing and regaining contact at a target this low)",
+                held_at()
+            )
+        } else {
+            "— its gain is too high for how the pack responds at a target this low".to_string()
         };
         format!(
-            "the servo overshoots: the stress crossed its target {} times in this stage, swinging between {:.0}% below and {:.0}% above it — its gain is too high for how stiff the pack is relative to a target this low (the pack's stiffness falls more slowly than the pressure, so each correction overshoots more the lower the target); lower the gain for this stage (stage[{number}].servo_gain; {key} is {}), e.g. to {gain}{why}",
+            "the servo overshoots: the stress crossed its target {} times in this stage, swinging between {:.0}% below and {:.0}% above it {cause}; lower the gain for this stage (stage[{number}].servo_gain; {key} is {}), e.g. to {gain}",
             swings.crossings,
             -100.0 * swings.lowest,
             100.0 * swings.highest,
@@ -1882,6 +1911,15 @@ fn not_equilibrated(
         format!(
             "the pack never came to rest (unbalanced-force ratio {:.2}, limit {:.2}) with a time step larger than the default: time.safety = {} (default {default_safety}; damped compactions were measured to settle only up to ≈ {MEASURED_STABLE_SAFETY}) — the step may be past this pack's stable range: lower time.safety",
             m.unbalanced_force_ratio, limits.unbalanced_force, limits.safety
+        )
+    } else if error > limits.band && held {
+        format!(
+            "the stress is {:.2}% from its target (band {:.2}%), the servo at {} (a higher {} would not be used); raise {}",
+            100.0 * error,
+            100.0 * limits.band,
+            held_at(),
+            limits.key(number, "servo_gain"),
+            limits.key(number, "max_steps"),
         )
     } else if error > limits.band {
         format!(
@@ -1982,7 +2020,7 @@ mod tests {
             unbalanced_force: 0.01,
             safety,
             servo_gain: 500.0,
-            check_seconds: 2e-7,
+            effective_gain: 500.0,
             stage_sets: Default::default(),
         };
         not_equilibrated(4, &Stage::hydrostatic(1e7), 2_000_000, &m, &limits, &unknown_pack(error), swings).to_string()
@@ -1999,7 +2037,7 @@ mod tests {
                 unbalanced_force: 0.01,
                 safety: 0.15,
                 servo_gain: 500.0,
-                check_seconds: 2e-7,
+                effective_gain: 500.0,
                 stage_sets,
             };
             not_equilibrated(
@@ -2031,7 +2069,9 @@ mod tests {
 
     fn swings_of(errors: &[f64]) -> TargetSwings {
         let mut s = TargetSwings::default();
-        errors.iter().for_each(|e| s.record(*e, 0.01));
+        errors.iter().for_each(|e| {
+            s.record(*e, 0.01);
+        });
         s
     }
 
@@ -2059,6 +2099,10 @@ mod tests {
         assert!(!early.overshooting());
         // non-finite errors (no contacts) are skipped
         assert_eq!(swings_of(&[f64::NAN, f64::INFINITY]).checks, 0);
+        // `record` says at which checks the stress crossed (what re-judges the servo's gain)
+        let mut s = TargetSwings::default();
+        let crossed: Vec<bool> = [-1.0, 0.005, 0.5, -0.5, -0.2, 0.3].map(|e| s.record(e, 0.01)).into();
+        assert_eq!(crossed, [false, false, true, true, false, true]);
     }
 
     /// A servo that keeps crossing its target is told to lower its gain, naming the stage's
@@ -2072,10 +2116,10 @@ mod tests {
             assert!(advice.contains("stage[4].servo_gain") && advice.contains("e.g. to 100"), "{advice}");
             assert!(!advice.contains("gas") && !advice.contains("raise"), "{advice}");
         }
-        // a stiff pack and a low target: the gain the stiffness allows. A cemented pack (K ≈
-        // 5.7 GPa by the uniform-strain sum) unloaded to 45 Pa at gain 10, a check every 20
-        // steps of 1e-8 s, was told "e.g. to 2": the loop gain 10·2e-7·5.7e9/45 = 253 needs a
-        // gain below 0.5·45/(5.7e9·2e-7) = 0.0197, i.e. 0.01 at one digit
+        // a stiff pack and a low target: a cemented pack (K ≈ 5.7 GPa by the uniform-strain
+        // sum) unloaded to 45 Pa at gain 10, a check every 20 steps of 1e-8 s: the loop gain
+        // 3·10·2e-7·5.7e9/45 = 760 held the servo to 0.5·45/(3·5.7e9·2e-7) = 6.58e-3/s; if it
+        // overshoots even so, the advice is a fifth of the gain it ran at, 1.3e-3: 0.001 at one digit
         let m = StateMeasures {
             unbalanced_force_ratio: 0.5,
             coordination: 3.4,
@@ -2083,34 +2127,42 @@ mod tests {
             bonds: 27,
             ..Default::default()
         };
-        let limits = EquilibriumLimits {
+        let check_seconds = 20.0 * 1e-8;
+        let held =
+            engine::servo::StressServo::hydrostatic(45.0, 10.0, 2000.0).limited_by_stiffness(check_seconds, 5.7e9);
+        assert!((held.gain - 0.5 * 45.0 / (3.0 * 5.7e9 * check_seconds)).abs() < 1e-15, "{}", held.gain);
+        let mut limits = EquilibriumLimits {
             band: 0.01,
             unbalanced_force: 0.01,
             safety: 0.15,
             servo_gain: 10.0,
-            check_seconds: 20.0 * 1e-8,
+            effective_gain: held.gain,
             stage_sets: crate::stage::Equilibrium { servo_gain: Some(10.0), ..Default::default() },
         };
         let stiff = PackAtStop { stress_error: 0.8, bulk_stiffness: 5.7e9, bonds_broken_in_stage: 1068 };
         let advice =
             not_equilibrated(7, &Stage::hydrostatic(45.0), 2_000_000, &m, &limits, &stiff, &chattering).to_string();
-        assert!(advice.contains("e.g. to 0.01 (") && advice.contains("correct 253 times"), "{advice}");
+        assert!(advice.contains("e.g. to 0.001") && advice.contains("even at 6.58e-3/s"), "{advice}");
+        assert!(advice.contains("stage[7].servo_gain is 10"), "{advice}");
         assert!(advice.contains("1068 bonds broke in this stage (27 left intact)"), "{advice}");
-        // a stiffness that does not explain the overshoot (loop gain below 1): a fifth of the gain
+        // held and not overshooting, only slow: a higher gain would not be used
+        let slow =
+            not_equilibrated(7, &Stage::hydrostatic(45.0), 2_000_000, &m, &limits, &stiff, &TargetSwings::default())
+                .to_string();
+        assert!(slow.contains("would not be used") && slow.ends_with("raise loading.max_steps_per_stage"), "{slow}");
+        // not held: a fifth of the stage's gain
+        limits.effective_gain = limits.servo_gain;
         let soft = PackAtStop { stress_error: 0.8, bulk_stiffness: 1e6, bonds_broken_in_stage: 0 };
         let advice =
             not_equilibrated(7, &Stage::hydrostatic(45.0), 2_000_000, &m, &limits, &soft, &chattering).to_string();
-        assert!(
-            advice.contains("e.g. to 2") && !advice.contains("stiffness,") && !advice.contains("broke"),
-            "{advice}"
-        );
+        assert!(advice.contains("e.g. to 2") && !advice.contains("stiffness") && !advice.contains("broke"), "{advice}");
         // the gain is rounded down to one digit, printed as the user would write it
-        let half = |k_times_dt: f64| half_correction_gain(1.0, k_times_dt, 1.0).map(|g| g.to_string());
+        let digit = |g: f64| one_digit_below(g).map(|g| g.to_string());
         assert_eq!(
-            [0.5 / 0.35, 0.5 / 25.0, 0.5 / 0.0197, 0.5, 0.5 / 7e-4].map(half).map(Option::unwrap),
+            [0.35, 25.0, 0.0197, 1.0, 7e-4].map(digit).map(Option::unwrap),
             ["0.3", "20", "0.01", "1", "0.0007"]
         );
-        assert_eq!((half(0.0), half(f64::NAN)), (None, None));
+        assert_eq!((digit(0.0), digit(f64::NAN), digit(f64::INFINITY)), (None, None, None));
         let undefined = advice_with_swings(f64::NAN, 0.0, 0.15, 1.0, &TargetSwings::default());
         assert!(undefined.contains("undefined (no contact forces)") && !undefined.contains("NaN"), "{undefined}");
     }
@@ -2140,7 +2192,7 @@ mod tests {
             unbalanced_force: 0.01,
             safety: 0.15,
             servo_gain: 5e-4,
-            check_seconds: 2e-7,
+            effective_gain: 5e-4,
             stage_sets: Default::default(),
         };
         let slow = not_equilibrated(
