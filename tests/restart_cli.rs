@@ -244,3 +244,53 @@ fn an_interrupted_run_stops_with_a_checkpoint_and_restarts_bit_identical() {
     assert_eq!(final_state(&whole), final_state(&resumed));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A restart mid-stage goes on with the servo's gain as the pack's stiffness held it: a pack
+/// unloaded from 1 MPa to 10 kPa at the default gain (which the stiffness holds lower there),
+/// interrupted (SIGINT) during the unloading and restarted from its checkpoint, ends bit-identical
+/// to a run never interrupted.
+#[test]
+fn a_restart_goes_on_at_the_gain_the_packs_stiffness_held() {
+    use std::io::{BufRead, BufReader};
+    let dir = tmpdir("held-gain");
+    let scene = dir.join("unload.toml");
+    let head = shipped_head("hydrostatic-uncemented");
+    let stages = "[[stage]]\nkind = \"compact\"\npressure = \"1 MPa\"\n\n[[stage]]\nkind = \"compact\"\npressure = \"10 kPa\"\n\n\
+[output]\nframe_interval = 20000\n";
+    std::fs::write(&scene, format!("{head}{stages}")).unwrap();
+    let args = |out: &Path| {
+        let mut c = cemdem();
+        c.arg("run").arg(&scene).arg("--out").arg(out).args(["--particles", "300", "--threads", "2"]);
+        c
+    };
+    let whole = dir.join("whole");
+    let o = args(&whole).arg("--quiet").output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let cut = dir.join("cut");
+    let mut child = args(&cut).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    // interrupt once the first stage has ended (its line printed), during the unloading
+    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
+    for line in lines.by_ref() {
+        if line.unwrap().starts_with("stage 1/2") {
+            break;
+        }
+    }
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let kill = std::process::Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(kill.success());
+    let rest: Vec<String> = lines.map(|l| l.unwrap()).collect();
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130), "{rest:?}");
+    let partial = json(&cut.join("partial_summary.json"));
+    assert_eq!(partial["stopped"]["stage"].as_u64(), Some(2), "{}", partial["stopped"]);
+    let ckpt = cut.join("checkpoint.ckpt");
+    let c = scenarios::checkpoint::read(&ckpt).unwrap();
+    let gain = c.state.progress.as_ref().and_then(|p| p.servo).map(|s| s.gain).unwrap();
+    assert!(gain < 500.0, "the checkpoint's servo gain {gain}: not held by the stiffness");
+    let resumed = dir.join("resumed");
+    let o = args(&resumed).args(["--quiet", "--restart", ckpt.to_str().unwrap()]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(json(&whole.join("summary.json"))["curve"], json(&resumed.join("summary.json"))["curve"]);
+    assert_eq!(final_state(&whole), final_state(&resumed));
+    std::fs::remove_dir_all(&dir).ok();
+}

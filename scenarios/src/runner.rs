@@ -249,7 +249,8 @@ pub const CHECKPOINT_FILE: &str = "checkpoint.ckpt";
 pub struct StageProgress {
     /// the step count when the stage started
     pub start_step: u64,
-    /// the stage's servo, fixed at its start (a relax stage holds the stress it started at)
+    /// the stage's servo, its targets fixed at its start (a relax stage holds the stress it
+    /// started at), its gain the stage's or lower where the pack's stiffness holds it
     pub servo: Option<StressServo>,
     /// strain stages: the strained axis' length at the start, m
     pub axis_length: Option<f64>,
