@@ -599,6 +599,7 @@ mod tests {
             time: 0.0,
             equilibrated: true,
             converged: true,
+            servo_gain_held: None,
         }
     }
 

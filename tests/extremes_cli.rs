@@ -275,6 +275,9 @@ pressure = "30 kPa"
     let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
     let p = doc["curve"][0]["pressure"].as_f64().unwrap();
     assert!((p / 30e3 - 1.0).abs() < 0.01, "ended at {p:e} Pa");
+    // the curve point says how low the stiffness held the gain
+    let held = doc["curve"][0]["servo_gain_held"].as_f64().unwrap_or(f64::NAN);
+    assert!(held > 0.0 && held < 500.0, "servo_gain_held {}", doc["curve"][0]);
 
     let (o, out) = run("out-of-steps", "max_steps = 2000");
     let err = String::from_utf8_lossy(&o.stderr);

@@ -79,6 +79,10 @@ pub struct CurvePoint {
     /// the stress reached a tenth of the tolerance band (false: accepted inside the band
     /// when max_steps ran out)
     pub converged: bool,
+    /// the lowest gain the pack's stiffness held the stage's servo to, 1/s (null: the servo ran
+    /// at the stage's `servo_gain` throughout, or the stage has none)
+    #[serde(default)]
+    pub servo_gain_held: Option<f64>,
 }
 
 /// Samples of a strain stage's path (see [`StrainPath`]): one every `1/STRAIN_PATH_POINTS` of
@@ -259,9 +263,13 @@ pub struct StageProgress {
     #[serde(default)]
     pub last_crush_step: Option<u64>,
     /// how the stress has swung across its target in this stage (for the diagnosis of a
-    /// stage that never settles; it steers nothing)
+    /// stage that never settles; a crossing also has the servo's gain judged again)
     #[serde(default)]
     pub swings: TargetSwings,
+    /// the lowest gain the pack's stiffness held the servo to in this stage, 1/s (None: it ran
+    /// at the stage's gain throughout)
+    #[serde(default)]
+    pub lowest_held_gain: Option<f64>,
     /// strain stages: the cell's volume at the start, m³
     #[serde(default)]
     pub cell_volume: Option<f64>,
@@ -1444,6 +1452,7 @@ fn measured_point(
         time: sim.time,
         equilibrated: eq,
         converged: conv,
+        servo_gain_held: state.progress.as_ref().and_then(|p| p.lowest_held_gain),
     }
 }
 
@@ -1490,6 +1499,7 @@ fn run_stage_to_equilibrium(
             },
             last_crush_step: None,
             swings: TargetSwings::default(),
+            lowest_held_gain: None,
             cell_volume: matches!(stage, Stage::Strain(_)).then(|| sim.cell.volume()),
             path: Vec::new(),
             inertial_number: match stage {
@@ -1583,6 +1593,10 @@ fn run_stage_to_equilibrium(
                 let stiffness = engine::probe::uniform_strain_bulk_modulus(sim);
                 let as_set = StressServo { gain: stage_gain(stage, l), ..*servo };
                 servo.gain = as_set.limited_by_stiffness(check_seconds, stiffness).gain;
+                if servo.gain < as_set.gain {
+                    progress.lowest_held_gain =
+                        Some(progress.lowest_held_gain.map_or(servo.gain, |g| g.min(servo.gain)));
+                }
             }
         }
         let progress = &*progress;
@@ -1967,6 +1981,12 @@ fn finish_stage(
     converged: bool,
     observer: &mut dyn Observer,
 ) -> CurvePoint {
+    if let Some(low) = state.progress.as_ref().and_then(|p| p.lowest_held_gain) {
+        observer.note(&format!(
+            "stage {number} ({}): the servo ran below its gain where the pack's stiffness required it, down to {low:.2e}/s (at most half the stress error corrected per servo check; see README, \"Low targets and unloading\")",
+            stage.kind()
+        ));
+    }
     let sim = &mut state.sim;
     sim.strain_rate = VelocityGradient::ZERO;
     let m = sim.measures();
