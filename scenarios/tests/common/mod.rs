@@ -1,4 +1,5 @@
 //! What the scenarios' integration tests share.
+#![allow(dead_code)]
 
 use engine::observer::Observer;
 use scenarios::runner;
