@@ -231,7 +231,7 @@ The crushing onset is the lowest curve pressure at which at least 1% of the orig
         #[arg(long)]
         no_run: bool,
     },
-    /// Redraw a run's key figure (DIR/porosity_vs_pressure.png, and DIR/stress_strain.png for strain stages) from its DIR/summary.json.
+    /// Redraw a run's figures from its DIR/summary.json: DIR/porosity_vs_pressure.png, DIR/stress_strain.png for strain stages and DIR/moduli_vs_cement.png for probe stages.
     Figure {
         /// Output directory of `cemdem run`
         dir: PathBuf,

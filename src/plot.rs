@@ -149,7 +149,7 @@ pub fn run_contact_plot(args: &ContactArgs, mode: &str, family: &[f64], out: &Pa
     Ok(())
 }
 
-/// `cemdem figure DIR`: the key figure of a finished run, from its `summary.json`; of a
+/// `cemdem figure DIR`: the figures of a finished run, from its `summary.json`; of a
 /// stopped run, from its `partial_summary.json` (the stages it finished; the title says where
 /// it stopped).
 pub fn redraw_run_figure(dir: &Path) -> anyhow::Result<()> {
@@ -179,6 +179,13 @@ pub fn redraw_run_figure(dir: &Path) -> anyhow::Result<()> {
     if !paths.is_empty() {
         let out = dir.join(crate::run_cmd::STRAIN_FIGURE);
         plot_strain_paths(&paths, &title, &out)?;
+        eprintln!("wrote {}", out.display());
+    }
+    let moduli: Vec<scenarios::runner::ModuliRecord> =
+        serde_json::from_value(doc["moduli"].clone()).unwrap_or_default();
+    if !moduli.is_empty() {
+        let out = dir.join(crate::run_cmd::MODULI_FIGURE);
+        plot_moduli(&moduli, &title, &out)?;
         eprintln!("wrote {}", out.display());
     }
     Ok(())
@@ -296,7 +303,7 @@ pub fn plot_compaction(
                 chart.draw_series(DashedLineSeries::new(vec![(p, y_lo), (p, y_hi)], 6, 4, grey.stroke_width(1)))?;
             if k == 0 {
                 line.label("cement set (coordination and bonds jump here)")
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], grey.stroke_width(1)));
+                    .legend(move |(x, y)| EmptyElement::at((x, y)) + Dashes::sample(6, 4, grey.stroke_width(1)));
             }
         }
         draw_legend(&mut chart, SeriesLabelPosition::LowerLeft, 15.0)?;
@@ -407,6 +414,53 @@ pub fn plot_strain_paths(paths: &[scenarios::runner::StrainPath], title: &str, o
         root.present()?;
         Ok(())
     })
+}
+
+/// A legend's sample of a dashed curve: the 20 pixels of a `DashedLineSeries` with the same
+/// `dash` and `gap` (pixels), so that the legend shows the style its curve is drawn in. In pixel
+/// offsets, for composing on an `EmptyElement` at the legend's anchor (`+ Circle::new((10, 0), …)`
+/// marks its middle).
+pub(crate) struct Dashes {
+    /// each dash's two ends, one after the other
+    ends: Vec<(i32, i32)>,
+    style: ShapeStyle,
+}
+
+impl Dashes {
+    /// The legend's sample width, pixels (as plotters' own line samples).
+    const WIDTH: i32 = 20;
+
+    pub(crate) fn sample(dash: i32, gap: i32, style: ShapeStyle) -> Self {
+        let period = (dash + gap).max(1);
+        let ends = (0..Self::WIDTH)
+            .step_by(period as usize)
+            .flat_map(|start| [(start, 0), ((start + dash).min(Self::WIDTH), 0)])
+            .collect();
+        Dashes { ends, style }
+    }
+}
+
+impl<'a> plotters::element::PointCollection<'a, (i32, i32)> for &'a Dashes {
+    type Point = &'a (i32, i32);
+    type IntoIter = &'a [(i32, i32)];
+    fn point_iter(self) -> Self::IntoIter {
+        &self.ends
+    }
+}
+
+impl<DB: DrawingBackend> plotters::element::Drawable<DB> for Dashes {
+    fn draw<I: Iterator<Item = (i32, i32)>>(
+        &self,
+        points: I,
+        backend: &mut DB,
+        _: (u32, u32),
+    ) -> Result<(), plotters_backend::DrawingErrorKind<DB::ErrorType>> {
+        let ends: Vec<(i32, i32)> = points.collect();
+        for dash in ends.chunks_exact(2) {
+            backend.draw_line(dash[0], dash[1], &self.style)?;
+        }
+        Ok(())
+    }
 }
 
 /// A chart's legend box, as every figure draws it: translucent white, black border, sans-serif
@@ -524,7 +578,11 @@ pub fn plot_moduli(records: &[scenarios::runner::ModuliRecord], title: &str, out
                 chart
                     .draw_series(LineSeries::new(relaxed.clone(), color.stroke_width(2)))?
                     .label(format!("{name} DEM relaxed"))
-                    .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
+                    .legend(move |(x, y)| {
+                        EmptyElement::at((x, y))
+                            + PathElement::new(vec![(0, 0), (20, 0)], color.stroke_width(2))
+                            + Circle::new((10, 0), 4, color.filled())
+                    });
                 chart.draw_series(relaxed.iter().map(|&p| Circle::new(p, 5, color.filled())))?;
                 chart
                     .draw_series(col(1).into_iter().map(|p| Rectangle::new([p, p], color.stroke_width(1))))?
@@ -550,14 +608,22 @@ pub fn plot_moduli(records: &[scenarios::runner::ModuliRecord], title: &str, out
                     } else {
                         format!("{name} theory (Digby/Walton)")
                     })
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(1)));
+                    .legend(move |(x, y)| {
+                        EmptyElement::at((x, y))
+                            + Dashes::sample(8, 6, color.stroke_width(2))
+                            + TriangleMarker::new((10, 0), 5, color.mix(0.6).filled())
+                    });
                 chart.draw_series(theory.iter().map(|&p| TriangleMarker::new(p, 5, color.mix(0.6).filled())))?;
                 let solved = col(4);
                 if !solved.is_empty() {
                     chart
                         .draw_series(DashedLineSeries::new(solved.clone(), 2, 4, color.stroke_width(2)))?
                         .label(format!("{name} contact cement, solved S"))
-                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 6, y)], color.stroke_width(2)));
+                        .legend(move |(x, y)| {
+                            EmptyElement::at((x, y))
+                                + Dashes::sample(2, 4, color.stroke_width(2))
+                                + Circle::new((10, 0), 4, color.stroke_width(1))
+                        });
                     chart.draw_series(solved.iter().map(|&p| Circle::new(p, 4, color.stroke_width(1))))?;
                 }
             }

@@ -239,7 +239,7 @@ fn check_output_files(files: &[PathBuf]) -> anyhow::Result<()> {
 pub const PARTIAL_SUMMARY_FILE: &str = "partial_summary.json";
 
 /// The moduli figure of a run with probe stages.
-const MODULI_FIGURE: &str = "moduli_vs_cement.png";
+pub const MODULI_FIGURE: &str = "moduli_vs_cement.png";
 
 /// The stress–strain figure of a run with strain stages.
 pub const STRAIN_FIGURE: &str = "stress_strain.png";

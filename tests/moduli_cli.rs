@@ -5,7 +5,7 @@
 use std::path::Path;
 
 mod common;
-use common::{root, run_scene, tmpdir};
+use common::{cemdem, root, run_scene, tmpdir};
 
 const KEYS: [&str; 11] = [
     "cement_fraction",
@@ -73,6 +73,11 @@ fn moduli_vs_cement_writes_the_moduli_and_repeats_for_threads_and_a_restart() {
     // more cement, stiffer pack
     let k: Vec<f64> = m.iter().map(|r| r["bulk_modulus"].as_f64().unwrap()).collect();
     assert!(k.windows(2).all(|w| w[1] > w[0]), "{k:?}");
+    assert!(one.join("moduli_vs_cement.png").metadata().unwrap().len() > 10_000);
+    // `cemdem figure` redraws it from the summary alone
+    std::fs::remove_file(one.join("moduli_vs_cement.png")).unwrap();
+    let o = cemdem().arg("figure").arg(&one).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(one.join("moduli_vs_cement.png").metadata().unwrap().len() > 10_000);
     assert_eq!(physics(&m), physics(&moduli(&two)));
     // restart from the checkpoint written after the 25% probe: the 50% probe repeats
