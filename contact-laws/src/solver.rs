@@ -117,7 +117,7 @@ impl PeakLocation {
     }
 }
 
-/// Traction profile along the radius, normalised (see [`ModeSolution::reference_stress`]).
+/// Traction profile along the radius, normalised (see [`ModeSolution::reference_stress_per_unit_load`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Profile {
     /// `r / b`, ascending, including 0, `a/b` (twice: direct side then cement side) and 1.

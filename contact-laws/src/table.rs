@@ -165,8 +165,8 @@ pub struct Node {
     pub log_stiffness_ratio: f64,
     /// normalised traction at centre, a⁻, a⁺, b
     pub candidates: [f64; 4],
-    /// |traction| / [`profile_references`] at the inner samples (`r = a·f_k`; zeros without a
-    /// contact) and the outer samples (`r = a + (b − a)·f_k`), `f_k` as [`segment_fraction`]:
+    /// |traction| / `profile_references` at the inner samples (`r = a·f_k`; zeros without a
+    /// contact) and the outer samples (`r = a + (b − a)·f_k`), `f_k` as `segment_fraction`:
     /// scale-free, so that it interpolates across nodes where the tractions span decades; the
     /// interior peak of a lookup is the maximum of the interpolated profile (format 3; single
     /// precision, 6e-8, far below the interpolation error and the 1e-4 peak tie)
@@ -189,11 +189,11 @@ pub struct InterpolationError {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Payload {
     pub key: TableKey,
-    /// [b][mode]
+    /// `[b][mode]`
     pub point: Vec<[Node; 4]>,
-    /// [b][a][mode], a fastest
+    /// `[b][a][mode]`, a fastest
     pub precompacted: Vec<[Node; 4]>,
-    /// [b][h][mode], h fastest
+    /// `[b][h][mode]`, h fastest
     pub separated: Vec<[Node; 4]>,
     pub error_point: InterpolationError,
     pub error_precompacted: InterpolationError,

@@ -39,6 +39,7 @@ pub mod probe;
 pub mod schedule;
 pub mod servo;
 pub mod simulation;
+pub mod stability;
 pub mod walls;
 
 pub use cell::{PeriodicCell, VelocityGradient};

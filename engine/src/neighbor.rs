@@ -276,7 +276,7 @@ const BINS_PER_GRAIN: usize = 8;
 
 /// Bins per cell axis for a pair reach `reach` (m) and `n` grains: as many as fit across each
 /// perpendicular height (a bin must be at least the reach wide, so that a grain's pairs lie in
-/// its 27 bins), but no more than [`BINS_PER_GRAIN`] per grain (+ 64) in all — a dilute gas's
+/// its 27 bins), but no more than `BINS_PER_GRAIN` per grain (+ 64) in all — a dilute gas's
 /// cell would otherwise allocate bins by its volume at every build (100 grains at a packing
 /// fraction of 3.5e-7: 1.5e8 bins, 2 GB and 27 ms a step; LAMMPS stops there with "Too many
 /// neighbor bins"). Wider bins only hold more grains; the list, sorted per owner, is the same.

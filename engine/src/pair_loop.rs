@@ -373,7 +373,7 @@ impl PairLoop<'_> {
     /// `first[particles.start]..first[particles.end]`.
     ///
     /// The pairs are scanned in order (particle by particle, each particle's list in order);
-    /// the touching ones fill a [`Batch`], the law runs on the whole batch in SIMD lanes, and
+    /// the touching ones fill a `Batch`, the law runs on the whole batch in SIMD lanes, and
     /// the forces are applied in the same order. Each particle sums its own pairs locally
     /// and adds the sum once; partners receive their share at once.
     ///

@@ -3,17 +3,14 @@
 use crate::bond_states::BondStatesMut;
 use crate::bonds::{BondEvent, Bonds, BreakCause, NewBond, NO_BOND};
 use crate::cell::{PeriodicCell, VelocityGradient};
-use crate::contact::bond::bond_energy;
-use crate::contact::hertz::energy as hertz_energy;
 use crate::contact::HertzMindlin;
-use crate::measures::{mat_to_array, StateMeasures};
 use crate::neighbor::NeighborList;
 use crate::pack::Pack;
 use crate::pair_loop::{BondPair, BondView, PairLoop, PairRecord, SharedForces, UnbondedPairs, YieldEvent};
 use crate::pair_state::CarriedHistory;
 use crate::particles::{NewGrain, Particles};
 use crate::schedule::BlockSchedule;
-use glam::{DMat3, DVec3};
+use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::{HashMap, HashSet};
@@ -83,12 +80,12 @@ pub struct Simulation {
     #[serde(skip)]
     pub schedule: BlockSchedule,
     /// every pair's force on i and lever arm of the last recorded force call, for the measures
-    records: Vec<PairRecord>,
+    pub(crate) records: Vec<PairRecord>,
     /// the step whose force call filled `records` (None: stale)
-    records_step: Option<u64>,
+    pub(crate) records_step: Option<u64>,
     /// `Σ_i |F_i|` of the raw net forces (contacts + walls + body forces, before local
     /// damping) at the last recorded force call, N
-    raw_net_force: f64,
+    pub(crate) raw_net_force: f64,
     /// per-pair damping prefactors `(γ_n, γ_t)/√a`, refreshed at every neighbour build (the
     /// radius sum and R* are recomputed from the cached radii: less to stream per step)
     #[serde(skip)]
@@ -723,335 +720,10 @@ impl Simulation {
         }
     }
 
-    /// The pair records of the last force call, which must have been recorded (a set-up
-    /// call, or [`step_recorded`](Self::step_recorded) as the last step).
-    fn records(&self) -> &[PairRecord] {
-        assert_eq!(
-            self.records_step,
-            Some(self.step_count),
-            "measures read the pair forces of the last step: make it a step_recorded()"
-        );
-        &self.records
-    }
-
-    /// Love–Weber contact stress tensor `σ = (1/V) Σ_c f_c ⊗ d_c` over the touching pairs
-    /// (compression positive), Pa, from the last force call. Like every measure it reads the
-    /// pair records: the last step must have been a [`step_recorded`](Self::step_recorded)
-    /// (or no step since construction or [`set_walls`](Self::set_walls)); it panics otherwise.
-    pub fn contact_stress(&self) -> DMat3 {
-        let mut s = DMat3::ZERO;
-        for (_, _, d, o) in self.touching_pairs() {
-            let f = o.force_on_i;
-            s += DMat3::from_cols(f * d.x, f * d.y, f * d.z);
-        }
-        s * (1.0 / self.cell.volume())
-    }
-
-    /// The pairs touching at the last recorded force call, in pair-slot order: owner and
-    /// partner indices, the minimum-image separation `x_i − x_j` and the record.
-    fn touching_pairs(&self) -> impl Iterator<Item = (usize, usize, DVec3, &PairRecord)> + '_ {
-        let (records, p, nl) = (self.records(), &self.particles, &self.neighbors);
-        records[..nl.pairs()].iter().enumerate().filter(|(_, o)| o.touching()).map(move |(k, o)| {
-            let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
-            (i, j, self.cell.minimum_image(p.position[i] - p.position[j]), o)
-        })
-    }
-
-    /// Average stress in each grain, `σ_i = (1/V_i) Σ_c f_c ⊗ x_c` (Pa, compression positive,
-    /// the convention of [`contact_stress`](Self::contact_stress)): `V_i = 4πR_i³/3`, the sum runs
-    /// over the grain's contacts and bonds at the last recorded force call, `x_c` is the
-    /// vector from the grain's centre to the contact point (the recorded lever arm along the
-    /// branch) and `f_c` the force the partner exerts, normal and tangential. By the
-    /// divergence theorem this is the volume average of the stress inside an elastic grain in
-    /// equilibrium (Love 1927; Christoffersen, Mehrabadi & Nemat-Nasser 1981). Contacts with
-    /// container walls enter with the wall force re-evaluated from the stored shear history
-    /// (nothing advances). Summed over grains, `Σ_i V_i σ_i = V_cell σ` with `σ` the
-    /// Love–Weber contact stress of the pack (the contact point splits each branch vector).
-    /// Element `(r, c)` is `Σ f_r x_c`; a bond carrying a moment makes it slightly
-    /// unsymmetric, so all nine components are returned.
-    pub fn grain_stresses(&self) -> Vec<DMat3> {
-        let p = &self.particles;
-        let mut sum = vec![DMat3::ZERO; p.len()];
-        let outer = |f: DVec3, x: DVec3| DMat3::from_cols(f * x.x, f * x.y, f * x.z);
-        for (i, j, d, o) in self.touching_pairs() {
-            let distance = d.length();
-            let n = d / distance;
-            // contact point: lever_i from i towards j, the rest of the branch from j
-            sum[i] += outer(o.force_on_i, n * o.lever_i);
-            sum[j] += outer(o.force_on_i, n * (distance - o.lever_i));
-        }
-        for (wall, hist) in self.walls.iter().zip(&p.wall_history) {
-            for i in 0..p.len() {
-                if let Some((overlap, normal)) = wall.contact(p.position[i], p.radius[i]) {
-                    let mut xi = hist[i];
-                    let (f, _) = crate::walls::wall_force(
-                        &self.law,
-                        overlap,
-                        normal,
-                        p.radius[i],
-                        p.mass[i],
-                        p.velocity[i],
-                        p.angular_velocity[i],
-                        &mut xi,
-                        self.dt,
-                        false,
-                    );
-                    // the wall normal points from the wall into the grain (as a partner's
-                    // branch); the contact point sits in the middle of the overlap
-                    sum[i] += outer(f, normal * (p.radius[i] - 0.5 * overlap));
-                }
-            }
-        }
-        sum.iter().zip(&p.radius).map(|(s, r)| *s * (3.0 / (4.0 * std::f64::consts::PI * r.powi(3)))).collect()
-    }
-
-    /// `−tr σ/3` of the contact stress in the mechanics convention = `tr σ/3` here, Pa.
-    pub fn pressure(&self) -> f64 {
-        let s = self.contact_stress();
-        (s.x_axis.x + s.y_axis.y + s.z_axis.z) / 3.0
-    }
-
-    /// Contacts (pairs touching at the last force call) and per-particle contact counts.
-    fn contact_counts(&self) -> (usize, Vec<u32>) {
-        let records = self.records();
-        let nl = &self.neighbors;
-        let mut counts = vec![0u32; self.particles.len()];
-        let mut c = 0;
-        for k in 0..nl.pairs() {
-            if records[k].touching() {
-                c += 1;
-                counts[nl.owner[k] as usize] += 1;
-                counts[nl.partner[k] as usize] += 1;
-            }
-        }
-        (c, counts)
-    }
-
-    /// Stress, pressure, porosity, coordination (all and mechanical, without rattlers), kinetic
-    /// and elastic energies and the unbalanced-force ratio of the current state (the last step
-    /// must have been recorded, see [`contact_stress`](Self::contact_stress)).
-    pub fn measures(&self) -> StateMeasures {
-        let p = &self.particles;
-        let n = p.len();
-        let stress = self.contact_stress();
-        let pressure = (stress.x_axis.x + stress.y_axis.y + stress.z_axis.z) / 3.0;
-        let (contacts, counts) = self.contact_counts();
-        let n0 = counts.iter().filter(|c| **c == 0).count();
-        let n1 = counts.iter().filter(|c| **c == 1).count();
-        let solid = p.solid_volume();
-        let volume = self.cell.volume();
-        let mut ke_t = 0.0;
-        let mut ke_r = 0.0;
-        for i in 0..n {
-            ke_t += 0.5 * p.mass[i] * p.velocity[i].length_squared();
-            ke_r += 0.5 / p.inv_inertia[i] * p.angular_velocity[i].length_squared();
-        }
-        let nl = &self.neighbors;
-        let records = self.records();
-        let mut elastic = 0.0;
-        let mut contact_force_sum = 0.0;
-        for (k, o) in records[..nl.pairs()].iter().enumerate() {
-            if !o.touching() {
-                continue;
-            }
-            contact_force_sum += o.force_on_i.length();
-            if let Some(&b) = nl.bond.get(k).filter(|b| **b != NO_BOND) {
-                // a bond: its springs, the preload's work and the Hertz energy it set with
-                let (b, bonds) = (b as usize, &self.bonds);
-                let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
-                let r = self.cell.minimum_image(p.position[i] - p.position[j]).length();
-                elastic += bonds.geometry[b].formed_energy + bond_energy(&bonds.state.get(b), &bonds.constants(b), r);
-                continue;
-            }
-            let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
-            let (ri, rj) = (p.radius[i], p.radius[j]);
-            let d = self.cell.minimum_image(p.position[i] - p.position[j]).length();
-            let delta = (ri + rj - d).max(0.0);
-            let r_eff = ri * rj / (ri + rj);
-            elastic += hertz_energy(self.law.e_eff, r_eff, delta);
-            let kt = 8.0 * self.law.g_eff * (r_eff * delta).sqrt();
-            elastic += 0.5 * kt * nl.history[k].length_squared();
-        }
-        // PFC's and YADE's unbalancedForce: mean |net force| over mean |contact force|, from
-        // the raw forces (local damping rewrites them and would bias the ratio)
-        let net = self.raw_net_force;
-        let unbalanced = if contacts > 0 { (net / n as f64) / (contact_force_sum / contacts as f64) } else { f64::NAN };
-        let mech = if n > n0 + n1 { (2.0 * contacts as f64 - n1 as f64) / (n - n0 - n1) as f64 } else { 0.0 };
-        let rows = mat_to_array(stress);
-        StateMeasures {
-            stress: rows,
-            pressure,
-            deviatoric_stress: crate::measures::von_mises(&rows),
-            porosity: 1.0 - (solid + self.fines_volume) / volume,
-            coordination: 2.0 * contacts as f64 / n as f64,
-            mechanical_coordination: mech,
-            contacts,
-            kinetic_energy: ke_t + ke_r,
-            translational_kinetic_energy: ke_t,
-            elastic_energy: elastic,
-            unbalanced_force_ratio: unbalanced,
-            volume,
-            bonds: self.bonds.intact(),
-            broken_bonds: self.bonds.broken.len(),
-            cracked_bonds: self.bonds.cracked_count(),
-        }
-    }
-
-    /// Touching pairs as particle ids `[i0, j0, i1, j1, …]` and their normal forces, N,
-    /// compression positive (a damped contact that is separating fast can pull: negative).
-    pub fn contact_network(&self) -> (Vec<u64>, Vec<f64>) {
-        let records = self.records();
-        let p = &self.particles;
-        let nl = &self.neighbors;
-        let mut pairs = Vec::new();
-        let mut forces = Vec::new();
-        for (k, o) in records[..nl.pairs()].iter().enumerate() {
-            if !o.touching() {
-                continue;
-            }
-            let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
-            let d = self.cell.minimum_image(p.position[i] - p.position[j]);
-            pairs.extend([p.id[i], p.id[j]]);
-            forces.push(o.force_on_i.dot(d.normalize()));
-        }
-        (pairs, forces)
-    }
-
     /// Bytes per particle held by the particle store and the neighbour/contact lists.
     pub fn bytes_per_particle(&self) -> f64 {
         let pairs = self.records.capacity() * std::mem::size_of::<PairRecord>()
             + self.pair_damping.capacity() * std::mem::size_of::<[f64; 2]>();
         (self.particles.bytes() + self.neighbors.bytes() + pairs) as f64 / self.particles.len() as f64
     }
-
-    /// The run's health: the cell wide enough ([`check_cell_width`](Self::check_cell_width)),
-    /// then [`check_dynamics`](Self::check_dynamics).
-    pub fn check_finite(&self) -> Result<(), String> {
-        self.check_cell_width().map_err(|e| format!("at step {}: {e}", self.step_count))?;
-        self.check_dynamics()
-    }
-
-    /// A sound cell shape, and no non-finite position or velocity, runaway motion or excessive
-    /// overlap: the run has not gone unstable.
-    pub fn check_dynamics(&self) -> Result<(), String> {
-        let p = &self.particles;
-        let (lengths, tilts) = (self.cell.lengths(), self.cell.tilts());
-        if !(lengths.is_finite() && tilts.is_finite()) {
-            return Err(format!(
-                "the periodic cell became non-finite at step {} (lengths {lengths} m, tilts {tilts} m): the stress servo's strain rate was not finite, or the run blew up",
-                self.step_count
-            ));
-        }
-        self.cell.validate().map_err(|e| {
-            let (r_min, r_max) = p.radius.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), r| (lo.min(*r), hi.max(*r)));
-            format!(
-                "at step {}: {e} — a shear stage strained the cell too far, or the stress servo tilted it chasing a shear stress the pack cannot hold: too few grains across the cell ({} grains), or sizes too unequal (largest/smallest radius {:.1}; a unit slip in pack.radius_max?)",
-                self.step_count,
-                p.len(),
-                r_max / r_min
-            )
-        })?;
-        if let Some(i) = (0..p.len()).find(|&i| !(p.position[i].is_finite() && p.velocity[i].is_finite())) {
-            return Err(format!(
-                "particle {} has a non-finite position or velocity at step {} (t = {:e} s): the time step {:e} s is too large for the contact stiffness, or the loading too fast",
-                p.id[i], self.step_count, self.time, self.dt
-            ));
-        }
-        // a grain that moves a tenth of its radius in one step is in a numerical blow-up
-        // (quasi-static loading moves grains by far less), long before values overflow
-        if let Some(i) = (0..p.len()).find(|&i| p.velocity[i].length() * self.dt > MAX_STEP_MOTION * p.radius[i]) {
-            return Err(format!(
-                "particle {} moves {:.2} of its radius in one step at step {} (speed {:.3e} m/s): the run is blowing up — the time step {:e} s is too large for the stiffest contact or bond (lower time.safety), or the loading is too fast (loading.max_strain_rate)",
-                p.id[i],
-                p.velocity[i].length() * self.dt / p.radius[i],
-                self.step_count,
-                p.velocity[i].length(),
-                self.dt
-            ));
-        }
-        // Hertz (and the contact laws' thin-layer bonds) hold for overlaps of a few per cent;
-        // read from the last recorded force call (lever arm c_i = R_i − δ/2), no distances
-        if self.records_step != Some(self.step_count) {
-            return Ok(());
-        }
-        let nl = &self.neighbors;
-        let worst = self
-            .records
-            .iter()
-            .enumerate()
-            .filter(|(_, r)| r.touching())
-            .map(|(k, r)| {
-                let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
-                (2.0 * (p.radius[i] - r.lever_i) / p.radius[i].min(p.radius[j]), k)
-            })
-            .fold((0.0f64, 0usize), |a, b| if b.0 > a.0 { b } else { a });
-        if worst.0 > MAX_OVERLAP {
-            let k = worst.1;
-            let (i, j) = (nl.owner[k] as usize, nl.partner[k] as usize);
-            return Err(format!(
-                "grains {} and {} overlap by {:.2} of the smaller radius at step {} (limit {MAX_OVERLAP}): far outside Hertz's small-strain range — the pressure is too high for these grains (a unit slip? pressures are Pa), or the time step is too large (time.safety)",
-                p.id[i], p.id[j], worst.0, self.step_count
-            ));
-        }
-        Ok(())
-    }
 }
-
-impl Simulation {
-    /// The fines of crushed grains ([`fines_volume`](Self::fines_volume): solid volume that
-    /// carries no load and takes no room, [`crate::crushing`]) must fit in the pore space the
-    /// grains leave. Once they fill it, the porosity counting them as solid is ≤ 0 and the
-    /// model no longer describes the pack: an error naming the settings to change.
-    pub fn check_fines(&self) -> Result<(), String> {
-        if self.fines_volume == 0.0 {
-            return Ok(());
-        }
-        let (cell, grains) = (self.cell.volume(), self.particles.solid_volume());
-        let pore = cell - grains;
-        if self.fines_volume < pore {
-            return Ok(());
-        }
-        Err(format!(
-            "at step {}: the fines of the crushed grains ({:.3e} m³, {:.0}% of the solid volume) no longer fit in the pore space between the grains ({:.3e} m³): counted as solid, they would make the porosity {:.2e}. The model keeps the fines as solid that carries no load and takes no room, so it does not hold past this point; the grains are too weak for this pressure (raise crushing.characteristic_strength or crushing.min_radius, or lower the target pressure)",
-            self.step_count,
-            self.fines_volume,
-            100.0 * self.fines_volume / (self.fines_volume + grains),
-            pore,
-            1.0 - (grains + self.fines_volume) / cell,
-        ))
-    }
-
-    /// The periodic cell must be at least twice the pair cutoff `2R_max + skin` across each
-    /// pair of faces: the pair list keeps one (the minimum) image per pair, so in a narrower
-    /// cell a grain could touch two images of one neighbour (or its own image), and the
-    /// contacts it misses would let grains pass through each other.
-    pub fn check_cell_width(&self) -> Result<(), String> {
-        let r_max = self.particles.radius.iter().cloned().fold(0.0, f64::max);
-        let needed = 2.0 * (2.0 * r_max + self.neighbors.skin);
-        let width = self.cell.perpendicular_heights().min_element();
-        // a non-finite cell is no narrow one: `check_dynamics` diagnoses it
-        if width >= needed || !width.is_finite() {
-            return Ok(());
-        }
-        // grains needed for the cell to stay `needed` wide when compacted to a dense packing
-        // (the width scales as the cube root of the volume)
-        let solids = self.particles.solid_volume();
-        let dense_width = width * (solids / self.cell.volume() / DENSE_SOLID_FRACTION).cbrt().min(1.0);
-        let grains = (self.particles.len() as f64 * (needed / dense_width).powi(3)).ceil();
-        Err(format!(
-            "the periodic cell is {width:.3e} m across, less than twice the pair cutoff 2(2R_max + skin) = {needed:.3e} m: a grain could touch two images of one neighbour, which the pair list cannot represent — the pack has too few grains for its cell (use at least ≈ {grains} grains, enough for a dense packing)"
-        ))
-    }
-}
-
-/// A solid fraction beyond what compaction reaches (glass beads: 0.63 at 100 MPa), for the
-/// advice of [`Simulation::check_cell_width`].
-const DENSE_SOLID_FRACTION: f64 = 0.70;
-
-/// [`Simulation::check_finite`] stops a run where a grain moves more than this fraction of its
-/// radius in one step.
-pub const MAX_STEP_MOTION: f64 = 0.1;
-
-/// [`Simulation::check_finite`] stops a run where two grains overlap by more than this
-/// fraction of the smaller radius (glass at 500 MPa overlaps ≈ 0.1).
-pub const MAX_OVERLAP: f64 = 0.3;
