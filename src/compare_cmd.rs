@@ -47,7 +47,15 @@ pub fn run(a: CompareArgs) -> anyhow::Result<()> {
     }
     let mut stems = Vec::new();
     for s in a.scenes {
-        load_scene(s)?; // a bad scene stops everything before any run (exit 2)
+        // a bad scene stops everything before any run (exit 2), and so does one whose pack
+        // cannot be made at --particles (too few grains for its cell): built once here
+        let loaded = load_scene(s)?;
+        if !a.no_run {
+            let overrides = scenarios::Overrides { particles: a.particles, seed: None };
+            let effective = scenarios::runner::effective_scene(&loaded.scene, overrides)
+                .map_err(|e| InputError(format!("{}: {e}", loaded.name)))?;
+            scenarios::runner::initial_state(&effective).map_err(|e| InputError(format!("{}: {e}", loaded.name)))?;
+        }
         let st = stem(s);
         if stems.contains(&st) {
             return Err(InputError(format!("compare: two scenes would both write {}/{st}", a.out.display())).into());

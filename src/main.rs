@@ -383,11 +383,12 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
+            // `{e:#}`: the context and its causes (a study's run, then what was wrong in it)
             if e.downcast_ref::<InputError>().is_some() {
-                eprintln!("error: {e}");
+                eprintln!("error: {e:#}");
                 ExitCode::from(2)
             } else if e.downcast_ref::<Interrupted>().is_some() {
-                eprintln!("stopped: {e}");
+                eprintln!("stopped: {e:#}");
                 ExitCode::from(130)
             } else {
                 eprintln!("error: {e:#}");

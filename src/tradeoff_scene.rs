@@ -148,8 +148,13 @@ pub fn run(a: TradeoffArgs) -> anyhow::Result<()> {
     let n = effective.pack.particles.ok_or_else(|| {
         InputError(format!("{}: tradeoff needs a random pack (pack.particles), not pack.file", loaded.name))
     })?;
+    // the reference pack is built once before anything is written: a pack the scene cannot
+    // make (too few grains for its cell, a pack file that does not fit) is bad input, exit 2
+    scenarios::runner::initial_state(&effective).map_err(|e| InputError(e.to_string()))?;
+    let out_existed = a.out.exists();
     prepare_output_dir("--out", a.out)?;
     let runs = a.out.join("runs");
+    let runs_existed = runs.exists();
     std::fs::create_dir_all(&runs).map_err(|e| InputError(format!("--out: cannot create {}: {e}", runs.display())))?;
     let threads = a.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
     let cemented = effective.stages.iter().any(|s| matches!(s, scenarios::Stage::Cement(_)));
@@ -225,6 +230,16 @@ pub fn run(a: TradeoffArgs) -> anyhow::Result<()> {
                 return Err(e); // Ctrl-C: the study stops here (the run's checkpoint stays)
             }
             if reference.is_none() {
+                if e.downcast_ref::<InputError>().is_some() {
+                    // bad input the reference run found: leave nothing of the study behind
+                    let _ = std::fs::remove_file(&path);
+                    if !runs_existed {
+                        let _ = std::fs::remove_dir_all(&runs);
+                    }
+                    if !out_existed {
+                        let _ = std::fs::remove_dir(a.out);
+                    }
+                }
                 return Err(e.context(format!("the reference setting ({})", path.display())));
             }
             eprintln!("tradeoff: setting {} failed: {e:#}", s.name);

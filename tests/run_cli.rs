@@ -349,6 +349,27 @@ fn a_pack_too_small_for_its_periodic_cell_is_refused_or_stopped_with_the_diagnos
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// The studies that run a scene several times (`tradeoff`, `compare`) refuse a pack too small
+/// for its cell before their first run, as `run` does: exit 2 with the cause (the key and the
+/// grains to use, not only which run failed), and no directory of theirs left behind.
+#[test]
+fn a_study_of_a_pack_too_small_is_refused_before_it_writes() {
+    let dir = tmpdir("tinystudy");
+    let out = dir.join("o");
+    let studies: [&[&str]; 2] = [
+        &["tradeoff", "cement-epoxy", "--particles", "5", "--quiet", "--out"],
+        &["compare", "hydrostatic-uncemented", "crush-epoxy", "--particles", "5", "--quiet", "--out"],
+    ];
+    for args in studies {
+        let o = cemdem().args(args).arg(&out).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains("pack.particles") && err.contains("use at least"), "{args:?}: {err}");
+        assert!(!out.exists(), "{args:?} left {:?}", std::fs::read_dir(&out).map(|d| d.count()));
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 /// `view` and `export` refuse a file that is not an MCAP trajectory (empty, text, the magic
 /// alone) with exit 2 naming it, and write no recording or `.pvd`.
 #[test]
