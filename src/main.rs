@@ -72,7 +72,7 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Stiffness tables: build, query, describe.
+    /// Stiffness tables: build, query, info.
     #[command(
         subcommand,
         after_help = "Examples:\n  cemdem table build --grain-shear-modulus 26.2GPa --grain-poisson 0.277 --cement-shear-modulus 2GPa --cement-poisson 0.37 --out glass_epoxy.json\n  cemdem table query glass_epoxy.json --grain-radius 0.1mm --cement-radius 0.04mm --contact-radius 0.008mm --json\n  cemdem table info glass_epoxy.json"
