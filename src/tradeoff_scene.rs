@@ -5,7 +5,9 @@
 //! exact fidelity at the scene's time-step safety factor and particle count; the `safety-half`
 //! row shows what a smaller step changes, and the `seed-2` and `seed-3` rows — the same
 //! setting as `table-r1` with the next two seeds — the pack-to-pack scatter that any change
-//! below it is lost in; `"scatter"` in the JSON is the larger of their changes, per output):
+//! below it is lost in; `"scatter"` in the JSON is the larger of their changes, per output;
+//! a scene without cement stages has no fidelity axis, so its reference is the scene as it is
+//! and its seed rows repeat that setting):
 //!
 //! * `bulk_modulus`, `shear_modulus` — the relaxed moduli of every probe stage (largest
 //!   relative change over the probes);
@@ -173,7 +175,10 @@ pub fn run(a: TradeoffArgs) -> anyhow::Result<()> {
     if cemented {
         settings.push(base("table-r2", Some("table"), 2, safety, n));
     }
-    settings.push(base(if cemented { "table-r1" } else { "default" }, table, 1, safety, n));
+    if cemented {
+        // (an uncemented scene has no fidelity to vary: its default is the reference itself)
+        settings.push(base("table-r1", table, 1, safety, n));
+    }
     if cemented {
         settings.push(base("fit", Some("fit"), 1, safety, n));
         settings.push(base("punch", Some("punch"), 1, safety, n));
@@ -308,8 +313,15 @@ fn scatter(rows: &[Value]) -> Value {
 fn markdown(doc: &Value) -> String {
     let rows = doc["rows"].as_array().cloned().unwrap_or_default();
     let ref_seconds = rows.first().and_then(|r| r["seconds"].as_f64()).unwrap_or(f64::NAN);
+    // a scene without cement stages has no fidelity axis: its reference is the scene as it is
+    let cemented = rows.first().is_some_and(|r| r["setting"]["fidelity"].is_string());
+    let (reference, seeds) = if cemented {
+        ("exact fidelity at the scene's time-step safety factor", "`table-r1`")
+    } else {
+        ("the scene as it is: it has no cement stage, so no fidelity to vary", "the reference's setting")
+    };
     let mut s = format!(
-        "# Speed/accuracy trade of {}\n\nRelative change of each output from the reference (exact fidelity at the scene's time-step safety factor); time relative to the reference's ({:.1} s, {} thread(s)). `seed-2` and `seed-3` are `table-r1` on the next two seeds: the pack-to-pack scatter (last line), below which a setting's change is not resolved by one run.\n\n| setting | fidelity | safety | particles | seed | time | K | G | porosity | onset |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "# Speed/accuracy trade of {}\n\nRelative change of each output from the reference ({reference}); time relative to the reference's ({:.1} s, {} thread(s)). `seed-2` and `seed-3` are {seeds} on the next two seeds: the pack-to-pack scatter (last line), below which a setting's change is not resolved by one run.\n\n| setting | fidelity | safety | particles | seed | time | K | G | porosity | onset |\n|---|---|---|---|---|---|---|---|---|---|\n",
         doc["scene"].as_str().unwrap_or(""),
         ref_seconds,
         doc["threads"]
@@ -323,6 +335,8 @@ fn markdown(doc: &Value) -> String {
             (None, _) => "–".into(),
         };
         if let Some(f) = r["failed"].as_str() {
+            // the diagnosis without the list of the files the stopped run kept (in tradeoff.json)
+            let f = f.split(" (kept: ").next().unwrap_or(f);
             s += &format!(
                 "| {} | {fid} | {} | {} | {} | failed: {f} | | | | |\n",
                 st["name"].as_str().unwrap_or(""),
@@ -397,4 +411,36 @@ fn plot(doc: &Value, out: &Path) -> anyhow::Result<()> {
         root.present()?;
         Ok(())
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(name: &str, fidelity: Option<&str>, extra: Value) -> Value {
+        let mut r = json!({
+            "setting": {"name": name, "fidelity": fidelity, "table_resolution": 1, "time_step_safety": 0.15, "particles": 100, "seed": 1},
+            "seconds": 2.0,
+            "errors": {"porosity_at_max_pressure": 0.0},
+        });
+        r.as_object_mut().unwrap().extend(extra.as_object().unwrap().clone());
+        r
+    }
+
+    /// The table says what its reference is: exact fidelity for a cemented scene, the scene
+    /// itself for an uncemented one (no fidelity axis); a failed setting's cell gives the
+    /// diagnosis without the stopped run's file list, which stays in the JSON.
+    #[test]
+    fn the_markdown_names_the_reference_and_keeps_failures_short() {
+        let failed =
+            json!({"failed": "stage 5 did not reach equilibrium; lower time.safety (kept: runs/x/trajectory.mcap)"});
+        let uncemented = json!({"scene": "u", "threads": 2, "rows": [row("reference", None, json!({})), row("safety-x2", None, failed)]});
+        let md = markdown(&uncemented);
+        assert!(md.contains("no fidelity to vary") && md.contains("the reference's setting"), "{md}");
+        assert!(md.contains("failed: stage 5 did not reach equilibrium; lower time.safety |"), "{md}");
+        assert!(!md.contains("kept:"), "{md}");
+        let cemented = json!({"scene": "c", "threads": 2, "rows": [row("reference", Some("exact"), json!({}))]});
+        let md = markdown(&cemented);
+        assert!(md.contains("exact fidelity") && md.contains("`table-r1` on the next two seeds"), "{md}");
+    }
 }
