@@ -172,14 +172,10 @@ pub fn run(a: TradeoffArgs) -> anyhow::Result<()> {
     };
     let table = cemented.then_some("table");
     let mut settings = vec![base("reference", cemented.then_some("exact"), 1, safety, n)];
+    // the fidelity axis (an uncemented scene has none: its default setting is the reference)
     if cemented {
         settings.push(base("table-r2", Some("table"), 2, safety, n));
-    }
-    if cemented {
-        // (an uncemented scene has no fidelity to vary: its default is the reference itself)
         settings.push(base("table-r1", table, 1, safety, n));
-    }
-    if cemented {
         settings.push(base("fit", Some("fit"), 1, safety, n));
         settings.push(base("punch", Some("punch"), 1, safety, n));
     }
