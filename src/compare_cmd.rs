@@ -51,10 +51,7 @@ pub fn run(a: CompareArgs) -> anyhow::Result<()> {
         // cannot be made at --particles (too few grains for its cell): built once here
         let loaded = load_scene(s)?;
         if !a.no_run {
-            let overrides = scenarios::Overrides { particles: a.particles, seed: None };
-            let effective = scenarios::runner::effective_scene(&loaded.scene, overrides)
-                .map_err(|e| InputError(format!("{}: {e}", loaded.name)))?;
-            scenarios::runner::initial_state(&effective).map_err(|e| InputError(format!("{}: {e}", loaded.name)))?;
+            run_cmd::checked_scene(&loaded, scenarios::Overrides { particles: a.particles, seed: None })?;
         }
         let st = stem(s);
         if stems.contains(&st) {

@@ -161,6 +161,17 @@ pub struct LoadedScene {
     pub scene: Scene,
 }
 
+/// The scene with `overrides` applied and validated, its starting pack built once: the bad
+/// input a run would find at its start (a value out of range, a pack too small for its cell, a
+/// pack file that does not fit) as exit 2 naming the scene, before a study that runs scenes
+/// (`compare`, `tradeoff`) writes anything.
+pub fn checked_scene(loaded: &LoadedScene, overrides: runner::Overrides) -> anyhow::Result<Scene> {
+    let bad = |e: runner::RunError| InputError(format!("{}: {e}", loaded.name));
+    let effective = runner::effective_scene(&loaded.scene, overrides).map_err(bad)?;
+    runner::initial_state(&effective).map_err(bad)?;
+    Ok(effective)
+}
+
 /// A scene file, or a shipped scene by name (`hydrostatic-uncemented`); exit 2 if neither.
 pub fn load_scene(arg: &str) -> anyhow::Result<LoadedScene> {
     load_scene_noting(arg, true)

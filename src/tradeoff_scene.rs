@@ -144,15 +144,11 @@ pub fn run(a: TradeoffArgs) -> anyhow::Result<()> {
     if a.threads == Some(0) || a.threads.is_some_and(|t| t > 1024) {
         return Err(InputError("--threads: valid 1..=1024".into()).into());
     }
-    let effective =
-        scenarios::runner::effective_scene(&loaded.scene, scenarios::Overrides { particles: a.particles, seed: None })
-            .map_err(|e| InputError(e.to_string()))?;
+    // the reference's pack is built once before anything is written (bad input: exit 2)
+    let effective = run_cmd::checked_scene(&loaded, scenarios::Overrides { particles: a.particles, seed: None })?;
     let n = effective.pack.particles.ok_or_else(|| {
         InputError(format!("{}: tradeoff needs a random pack (pack.particles), not pack.file", loaded.name))
     })?;
-    // the reference pack is built once before anything is written: a pack the scene cannot
-    // make (too few grains for its cell, a pack file that does not fit) is bad input, exit 2
-    scenarios::runner::initial_state(&effective).map_err(|e| InputError(e.to_string()))?;
     let out_existed = a.out.exists();
     prepare_output_dir("--out", a.out)?;
     let runs = a.out.join("runs");
