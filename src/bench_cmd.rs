@@ -48,8 +48,9 @@ impl Default for BenchPhysics {
 const EXACT_SECONDS_PER_BOND: f64 = 0.023;
 
 /// `--bonds`: cement every contact of the pack at step 0 with the shipped scene's epoxy on 10%
-/// of the pore volume (its distribution rule; the gaps its bridges span too, unless `gaps` is
-/// `None`), at `fidelity`.
+/// of the pore volume (its distribution rule), at `fidelity`; with `gaps` =
+/// [`GapBonds::Bridged`] (`--bond-gaps bridged`) also the gaps its bridges span, as a scene's
+/// cement stage does.
 fn cement_bench_pack(
     sim: &mut Simulation,
     b: &BenchPhysics,

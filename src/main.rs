@@ -253,15 +253,18 @@ The crushing onset is the lowest curve pressure at which at least 1% of the orig
         /// Print one JSON line
         #[arg(long)]
         json: bool,
-        /// Cement every contact first (epoxy on 10% of the pore volume, the shipped scene's rule)
+        /// Cement every contact first (epoxy on 10% of the pore volume, distributed by the
+        /// shipped scene's rule)
         #[arg(long)]
         bonds: bool,
         /// Fidelity of the bonds' properties: exact, table, fit or punch
         #[arg(long, default_value = "table", requires = "bonds")]
         fidelity: String,
-        /// Which near-contacts the cement also bonds: bridged (the scene's default: the gaps a
-        /// pendular bridge of the bond's volume spans) or none (the touching contacts only)
-        #[arg(long, default_value = "bridged", requires = "bonds")]
+        /// Which near-contacts the cement also bonds: none (the touching contacts only: the
+        /// bench's workload) or bridged (as a scene's cement stage does by default: also the
+        /// gaps a pendular bridge of the bond's volume spans, 1.46 bonds per contact on the
+        /// kit's packs)
+        #[arg(long, default_value = "none", requires = "bonds")]
         bond_gaps: String,
     },
     /// Draw traction profiles for a family of cement stiffnesses into a PNG.

@@ -208,9 +208,10 @@ fn bench_step0_pressure_matches_the_kit_reference() {
     assert_eq!(bad.status.code(), Some(2));
 }
 
-/// `bench --bonds` cements the kit's pack before timing: the JSON reports the bonds (those
-/// across gaps among them), the fidelity and the formation time, and the pack before the
-/// cement is the plain bench's.
+/// `bench --bonds` cements the kit's pack before timing, every contact by default and the
+/// bridged gaps too with `--bond-gaps bridged`: the JSON reports the bonds (those across gaps
+/// among them), the fidelity and the formation time, and the pack before the cement is the
+/// plain bench's.
 #[test]
 fn bench_with_bonds_reports_its_bonds() {
     let pack = root().join("../shared/bench/packs/pack_10000.txt");
@@ -226,7 +227,7 @@ fn bench_with_bonds_reports_its_bonds() {
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
     };
-    let (plain, bonded) = (run(&[]), run(&["--bonds"]));
+    let (plain, bonded) = (run(&[]), run(&["--bonds", "--bond-gaps", "bridged"]));
     assert!(plain["bonds"].is_null(), "an uncemented bench has no bonds: {plain}");
     let bonds = bonded["bonds"].as_u64().unwrap();
     let gaps = bonded["bonds_across_gaps"].as_u64().unwrap();
@@ -237,8 +238,8 @@ fn bench_with_bonds_reports_its_bonds() {
     assert_eq!(bonded["initial_pressure"], plain["initial_pressure"]);
     assert!(bonded["final_pressure"].as_f64().unwrap().is_finite());
     assert_eq!(bonded["bond_gaps"], "bridged");
-    // the contacts only: the bonds across gaps are gone, the contacts all bonded
-    let contacts_only = run(&["--bonds", "--bond-gaps", "none"]);
+    // the default, the contacts only: no bonds across gaps, every contact bonded
+    let contacts_only = run(&["--bonds"]);
     assert_eq!(contacts_only["bond_gaps"], "none");
     assert_eq!(contacts_only["bonds_across_gaps"], 0);
     let contacts = bonded["contacts_at_cementation"].as_u64().unwrap();
