@@ -17,6 +17,12 @@
 //!
 //! Each setting's scene is written to `DIR/runs/NAME.toml` and run into `DIR/runs/NAME/` (its
 //! own summary, trajectory, figures), so every row can be reproduced with `cemdem run`.
+//! The settings after the reference get a step budget per stage: [`STEP_BUDGET_FACTOR`] times
+//! the reference's longest stage, scaled by the ratio of their time steps (written into their
+//! scene as `loading.max_steps_per_stage` and each stage's own `max_steps`, where lower), so
+//! that a setting which never settles — a time step past the stable range — fails within a
+//! few times the reference's cost instead of running out the scene's budget (2e6 steps by
+//! default).
 //! Outputs: `DIR/tradeoff.json` (`{"reference": {...}, "rows": [{"setting": {...}, "seconds",
 //! "outputs", "errors"}...], "scatter": {...}}`), `DIR/tradeoff.md`, and the Pareto plot
 //! `DIR/tradeoff.png` (wall time against the largest error of each setting). Runs are sequential, each with all
@@ -49,6 +55,8 @@ struct Setting {
     safety: f64,
     particles: usize,
     seed: u64,
+    /// the step budget per stage (None: the scene's own; the reference)
+    step_budget: Option<u64>,
 }
 
 impl Setting {
@@ -60,16 +68,47 @@ impl Setting {
             "time_step_safety": self.safety,
             "particles": self.particles,
             "seed": self.seed,
+            "step_budget": self.step_budget,
         })
     }
 }
 
+/// A setting after the reference may take this many times the reference's longest stage (in
+/// steps, scaled by the ratio of the time steps) per stage.
+pub const STEP_BUDGET_FACTOR: f64 = 5.0;
+
+/// The step budget per stage of a setting at time-step safety `safety`, from the reference's
+/// summary (its `stage_timers`) at `reference_safety`: [`STEP_BUDGET_FACTOR`] × its longest
+/// stage × `reference_safety / safety` (a step that much shorter needs that many more), at
+/// least 1000. None when the summary has no stage steps.
+fn step_budget(reference: &Value, reference_safety: f64, safety: f64) -> Option<u64> {
+    let longest = reference["stage_timers"].as_array()?.iter().filter_map(|s| s["steps"].as_u64()).max()?;
+    let budget = STEP_BUDGET_FACTOR * longest as f64 * reference_safety / safety;
+    Some((budget.ceil() as u64).max(1000))
+}
+
 /// The scene text with the setting applied (every cement stage's fidelity and resolution,
-/// `time.safety`, `pack.particles`).
-fn apply(text: &str, s: &Setting) -> anyhow::Result<String> {
+/// `time.safety`, `pack.particles`, and the step budget: `loading.max_steps_per_stage` and the
+/// stages' own `max_steps` lowered to it; `scene_budget` is the scene's
+/// `loading.max_steps_per_stage`).
+fn apply(text: &str, s: &Setting, scene_budget: u64) -> anyhow::Result<String> {
     let mut doc: toml::Table = toml::from_str(text)?;
+    let cap = |v: Option<&toml::Value>, budget: u64| -> toml::Value {
+        let current = v.and_then(|v| v.as_integer()).map_or(scene_budget, |n| n.max(0) as u64);
+        toml::Value::Integer(current.min(budget) as i64)
+    };
+    if let Some(budget) = s.step_budget {
+        let loading = doc.entry("loading").or_insert(toml::Value::Table(Default::default()));
+        let loading = loading.as_table_mut().ok_or_else(|| anyhow::anyhow!("[loading] is not a table"))?;
+        let capped = cap(loading.get("max_steps_per_stage"), budget);
+        loading.insert("max_steps_per_stage".into(), capped);
+    }
     if let Some(toml::Value::Array(stages)) = doc.get_mut("stage") {
         for st in stages.iter_mut().filter_map(|v| v.as_table_mut()) {
+            if let (Some(budget), true) = (s.step_budget, st.contains_key("max_steps")) {
+                let capped = cap(st.get("max_steps"), budget);
+                st.insert("max_steps".into(), capped);
+            }
             if st.get("kind").and_then(|k| k.as_str()) == Some("cement") {
                 if let Some(f) = s.fidelity {
                     st.insert("fidelity".into(), toml::Value::String(f.into()));
@@ -165,6 +204,7 @@ pub fn run(a: TradeoffArgs) -> anyhow::Result<()> {
         safety,
         particles,
         seed,
+        step_budget: None,
     };
     let table = cemented.then_some("table");
     let mut settings = vec![base("reference", cemented.then_some("exact"), 1, safety, n)];
@@ -199,8 +239,13 @@ pub fn run(a: TradeoffArgs) -> anyhow::Result<()> {
     }
     let mut rows = Vec::new();
     let mut reference: Option<Value> = None;
-    for s in &settings {
-        let text = apply(&loaded.text, s)?;
+    let mut reference_summary: Option<Value> = None;
+    let scene_budget = effective.loading.max_steps_per_stage;
+    for s in &mut settings {
+        if let Some(r) = &reference_summary {
+            s.step_budget = step_budget(r, safety, s.safety);
+        }
+        let text = apply(&loaded.text, s, scene_budget)?;
         let path = runs.join(format!("{}.toml", s.name));
         crate::output::atomic::write_bytes(&path, text.as_bytes())?;
         let dir = runs.join(&s.name);
@@ -245,6 +290,9 @@ pub fn run(a: TradeoffArgs) -> anyhow::Result<()> {
         }
         let summary: Value = serde_json::from_slice(&std::fs::read(dir.join("summary.json"))?)?;
         let out = outputs(&summary);
+        if reference_summary.is_none() {
+            reference_summary = Some(summary.clone());
+        }
         let r = reference.get_or_insert_with(|| out.clone()).clone();
         let errors: serde_json::Map<String, Value> = OUTPUTS
             .iter()
@@ -313,10 +361,11 @@ fn markdown(doc: &Value) -> String {
         ("the scene as it is: it has no cement stage, so no fidelity to vary", "the reference's setting")
     };
     let mut s = format!(
-        "# Speed/accuracy trade of {}\n\nRelative change of each output from the reference ({reference}); time relative to the reference's ({:.1} s, {} thread(s)). `seed-2` and `seed-3` are {seeds} on the next two seeds: the pack-to-pack scatter (last line), below which a setting's change is not resolved by one run.\n\n| setting | fidelity | safety | particles | seed | time | K | G | porosity | onset |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "# Speed/accuracy trade of {}\n\nRelative change of each output from the reference ({reference}); time relative to the reference's ({:.1} s, {} thread(s)). `seed-2` and `seed-3` are {seeds} on the next two seeds: the pack-to-pack scatter (last line), below which a setting's change is not resolved by one run. The settings after the reference have a step budget per stage of {budget} times the reference's longest stage, scaled by their time step (`step_budget` in tradeoff.json): one that does not settle within it fails.\n\n| setting | fidelity | safety | particles | seed | time | K | G | porosity | onset |\n|---|---|---|---|---|---|---|---|---|---|\n",
         doc["scene"].as_str().unwrap_or(""),
         ref_seconds,
-        doc["threads"]
+        doc["threads"],
+        budget = STEP_BUDGET_FACTOR,
     );
     let e = |r: &Value, k: &str| r["errors"][k].as_f64().map(|x| format!("{x:.2e}")).unwrap_or("–".into());
     for r in &rows {
@@ -434,5 +483,37 @@ mod tests {
         let cemented = json!({"scene": "c", "threads": 2, "rows": [row("reference", Some("exact"), json!({}))]});
         let md = markdown(&cemented);
         assert!(md.contains("exact fidelity") && md.contains("`table-r1` on the next two seeds"), "{md}");
+    }
+
+    /// A setting after the reference may take the factor times the reference's longest stage,
+    /// scaled by the ratio of the time steps, and its scene says so where that is lower than
+    /// what the scene allows.
+    #[test]
+    fn a_setting_after_the_reference_gets_a_step_budget_scaled_by_its_time_step() {
+        let reference = json!({"stage_timers": [{"steps": 4000}, {"steps": 10000}, {"steps": 300}]});
+        assert_eq!(step_budget(&reference, 0.25, 0.25), Some(50_000));
+        assert_eq!(step_budget(&reference, 0.25, 0.5), Some(25_000));
+        assert_eq!(step_budget(&reference, 0.25, 0.125), Some(100_000));
+        assert_eq!(step_budget(&json!({"stage_timers": [{"steps": 10}]}), 0.25, 0.25), Some(1000));
+        assert_eq!(step_budget(&json!({}), 0.25, 0.25), None);
+        let scene = "[scene]\nname = \"x\"\n[[stage]]\nkind = \"compact\"\npressure = 1e6\nmax_steps = 3000000\n[[stage]]\nkind = \"probe\"\nmax_steps = 1000\n[[stage]]\nkind = \"compact\"\npressure = 2e6\n";
+        let setting = |budget| Setting {
+            name: "s".into(),
+            fidelity: None,
+            table_resolution: 1,
+            safety: 0.5,
+            particles: 100,
+            seed: 1,
+            step_budget: budget,
+        };
+        let doc: toml::Table = toml::from_str(&apply(scene, &setting(Some(25_000)), 2_000_000).unwrap()).unwrap();
+        assert_eq!(doc["loading"]["max_steps_per_stage"].as_integer(), Some(25_000));
+        assert_eq!(doc["stage"][0]["max_steps"].as_integer(), Some(25_000));
+        assert_eq!(doc["stage"][1]["max_steps"].as_integer(), Some(1000), "already below the budget");
+        assert!(doc["stage"][2].get("max_steps").is_none(), "the scene's budget applies to it");
+        // the reference: the scene's own budgets
+        let doc: toml::Table = toml::from_str(&apply(scene, &setting(None), 2_000_000).unwrap()).unwrap();
+        assert!(doc.get("loading").is_none());
+        assert_eq!(doc["stage"][0]["max_steps"].as_integer(), Some(3_000_000));
     }
 }

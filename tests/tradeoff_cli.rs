@@ -1,7 +1,7 @@
 //! `cemdem tradeoff SCENE --out DIR`: every setting runs, the JSON has the reference and a row
 //! per setting with its time and errors, the Markdown and the Pareto plot are written; the
-//! reference has zero error against itself; the unit notes are printed once; a scene without
-//! `--out` exits 2.
+//! reference has zero error against itself; the settings after it have a step budget; the unit
+//! notes are printed once; a scene without `--out` exits 2.
 
 mod common;
 use common::{cemdem, root, tmpdir, GLASS};
@@ -72,6 +72,16 @@ fn a_scene_tradeoff_writes_every_setting_with_its_time_and_errors() {
         assert!(r["seconds"].as_f64().unwrap() > 0.0);
         let e = r["errors"]["bulk_modulus"].as_f64().unwrap();
         assert!(e.is_finite() && e >= 0.0);
+    }
+    // the settings after the reference run with a step budget (the reference's longest stage
+    // scaled), written into their scenes; the reference with the scene's own
+    assert!(doc["reference"]["setting"]["step_budget"].is_null());
+    for r in &rows[1..] {
+        let budget = r["setting"]["step_budget"].as_u64().unwrap();
+        let name = r["setting"]["name"].as_str().unwrap();
+        let text = std::fs::read_to_string(out.join("runs").join(format!("{name}.toml"))).unwrap();
+        let line = format!("max_steps_per_stage = {}", budget.min(2_000_000));
+        assert!(budget >= 1000 && text.contains(&line), "{name}: {line} not in\n{text}");
     }
     // the scatter is the larger change of the two seed rows, per output
     let seed_rows: Vec<_> =
