@@ -231,9 +231,9 @@ The crushing onset is the lowest curve pressure at which at least 1% of the orig
         #[arg(long)]
         no_run: bool,
     },
-    /// Redraw a run's figures from its DIR/summary.json: DIR/porosity_vs_pressure.png, DIR/stress_strain.png for strain stages and DIR/moduli_vs_cement.png for probe stages.
+    /// Redraw a run's figures from its DIR/summary.json: DIR/porosity_vs_pressure.png, DIR/stress_strain.png for strain stages and DIR/moduli_vs_cement.png for probe stages; or a `cemdem tradeoff SCENE` study's DIR/tradeoff.md and DIR/tradeoff.png from its DIR/tradeoff.json.
     Figure {
-        /// Output directory of `cemdem run`
+        /// Output directory of `cemdem run` (or of `cemdem tradeoff SCENE`)
         dir: PathBuf,
     },
     /// Time the stepping on a pack: plain Hertz–Mindlin (the LIGGGHTS baseline workload), or with its contacts cemented first (--bonds).
@@ -317,6 +317,9 @@ fn main() -> ExitCode {
                 table_dir: table_dir.as_deref(),
                 no_run: *no_run,
             })
+        }
+        Command::Figure { dir } if !dir.join("summary.json").exists() && dir.join("tradeoff.json").exists() => {
+            tradeoff_scene::redraw(dir)
         }
         Command::Figure { dir } => plot::redraw_run_figure(dir),
         Command::Run {

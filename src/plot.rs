@@ -192,7 +192,7 @@ pub fn redraw_run_figure(dir: &Path) -> anyhow::Result<()> {
 }
 
 /// Log-axis ticks at 1, 2, 5 × 10ⁿ inside `lo..hi`.
-fn ticks_125(lo: f64, hi: f64) -> Vec<f64> {
+pub(crate) fn ticks_125(lo: f64, hi: f64) -> Vec<f64> {
     let mut t = Vec::new();
     let mut decade = 10f64.powf(lo.log10().floor());
     while decade <= hi {

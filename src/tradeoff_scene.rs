@@ -411,6 +411,22 @@ fn markdown(doc: &Value) -> String {
     s
 }
 
+/// `cemdem figure DIR` on a study's directory: `DIR/tradeoff.md` and `DIR/tradeoff.png` redrawn
+/// from `DIR/tradeoff.json`.
+pub fn redraw(dir: &Path) -> anyhow::Result<()> {
+    let path = dir.join("tradeoff.json");
+    let text = std::fs::read(&path).map_err(|e| InputError(format!("cannot read {}: {e}", path.display())))?;
+    let doc: Value = serde_json::from_slice(&text)
+        .map_err(|e| InputError(format!("{}: not a tradeoff study ({e})", path.display())))?;
+    if !doc["rows"].is_array() {
+        return Err(InputError(format!("{}: not a tradeoff study (no \"rows\")", path.display())).into());
+    }
+    crate::output::atomic::write_bytes(&dir.join("tradeoff.md"), markdown(&doc).as_bytes())?;
+    plot(&doc, &dir.join("tradeoff.png"))?;
+    eprintln!("wrote {} and tradeoff.png", dir.join("tradeoff.md").display());
+    Ok(())
+}
+
 /// Pareto plot: wall time (relative to the reference) against the largest error of each row.
 fn plot(doc: &Value, out: &Path) -> anyhow::Result<()> {
     crate::plot::register_fonts();
@@ -437,7 +453,10 @@ fn plot(doc: &Value, out: &Path) -> anyhow::Result<()> {
             .margin(20)
             .x_label_area_size(50)
             .y_label_area_size(80)
-            .build_cartesian_2d((tmin / 1.5..tmax * 1.5).log_scale(), (emin / 3.0..emax * 3.0).log_scale())?;
+            .build_cartesian_2d(
+                (tmin / 1.5..tmax * 1.5).log_scale().with_key_points(crate::plot::ticks_125(tmin / 1.5, tmax * 1.5)),
+                (emin / 3.0..emax * 3.0).log_scale(),
+            )?;
         chart
             .configure_mesh()
             .x_desc("wall time / reference's")
@@ -445,9 +464,21 @@ fn plot(doc: &Value, out: &Path) -> anyhow::Result<()> {
             .label_style(("sans-serif", 15))
             .draw()?;
         let blue = RGBColor(40, 100, 200);
-        for (name, t, e) in &pts {
-            chart.draw_series(std::iter::once(Circle::new((*t, *e), 6, blue.filled())))?;
-            chart.draw_series(std::iter::once(Text::new(name.clone(), (*t, *e), ("sans-serif", 15))))?;
+        // each setting's name beside its point, not on it
+        chart.draw_series(pts.iter().map(|(name, t, e)| {
+            EmptyElement::at((*t, *e))
+                + Circle::new((0, 0), 6, blue.filled())
+                + Text::new(name.clone(), (9, -7), ("sans-serif", 15).into_font())
+        }))?;
+        // the settings that did not finish have no point: say which
+        let failed: Vec<&str> =
+            rows.iter().filter(|r| r.get("failed").is_some()).filter_map(|r| r["setting"]["name"].as_str()).collect();
+        if !failed.is_empty() {
+            root.draw(&Text::new(
+                format!("failed (no point; see tradeoff.md): {}", failed.join(", ")),
+                (110, 628),
+                ("sans-serif", 15).into_font().color(&RGBColor(180, 40, 40)),
+            ))?;
         }
         root.present()?;
         Ok(())

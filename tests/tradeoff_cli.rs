@@ -1,7 +1,7 @@
 //! `cemdem tradeoff SCENE --out DIR`: every setting runs, the JSON has the reference and a row
 //! per setting with its time and errors, the Markdown and the Pareto plot are written; the
 //! reference has zero error against itself; the settings after it have a step budget; the unit
-//! notes are printed once; a scene without `--out` exits 2.
+//! notes are printed once; `cemdem figure` redraws the study; a scene without `--out` exits 2.
 
 mod common;
 use common::{cemdem, root, tmpdir, GLASS};
@@ -98,6 +98,14 @@ fn a_scene_tradeoff_writes_every_setting_with_its_time_and_errors() {
     assert!(punch["errors"]["bulk_modulus"].as_f64().unwrap() > table["errors"]["bulk_modulus"].as_f64().unwrap());
     assert!(std::fs::read_to_string(out.join("tradeoff.md")).unwrap().contains("| table-r1 |"));
     assert!(out.join("tradeoff.png").metadata().unwrap().len() > 5_000);
+    // `cemdem figure` redraws a study's table and plot from its JSON
+    let md = std::fs::read_to_string(out.join("tradeoff.md")).unwrap();
+    std::fs::remove_file(out.join("tradeoff.png")).unwrap();
+    std::fs::remove_file(out.join("tradeoff.md")).unwrap();
+    let o = cemdem().arg("figure").arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("tradeoff.png").metadata().unwrap().len() > 5_000);
+    assert_eq!(std::fs::read_to_string(out.join("tradeoff.md")).unwrap(), md);
     // a scene needs --out
     let o = cemdem().arg("tradeoff").arg(&scene).output().unwrap();
     assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
