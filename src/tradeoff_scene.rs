@@ -418,12 +418,16 @@ pub fn redraw(dir: &Path) -> anyhow::Result<()> {
     let text = std::fs::read(&path).map_err(|e| InputError(format!("cannot read {}: {e}", path.display())))?;
     let doc: Value = serde_json::from_slice(&text)
         .map_err(|e| InputError(format!("{}: not a tradeoff study ({e})", path.display())))?;
-    if !doc["rows"].is_array() {
+    if doc["rows"].as_array().is_none_or(|r| r.is_empty()) {
         return Err(InputError(format!("{}: not a tradeoff study (no \"rows\")", path.display())).into());
     }
     crate::output::atomic::write_bytes(&dir.join("tradeoff.md"), markdown(&doc).as_bytes())?;
-    plot(&doc, &dir.join("tradeoff.png"))?;
-    eprintln!("wrote {} and tradeoff.png", dir.join("tradeoff.md").display());
+    eprintln!("wrote {}", dir.join("tradeoff.md").display());
+    // as the study itself does: a plot without points is not drawn, and the table stands
+    match plot(&doc, &dir.join("tradeoff.png")) {
+        Ok(()) => eprintln!("wrote {}", dir.join("tradeoff.png").display()),
+        Err(e) => eprintln!("warning: cannot write {}: {e:#}", dir.join("tradeoff.png").display()),
+    }
     Ok(())
 }
 
