@@ -360,12 +360,19 @@ fn markdown(doc: &Value) -> String {
     } else {
         ("the scene as it is: it has no cement stage, so no fidelity to vary", "the reference's setting")
     };
+    // studies made before the step budget have none to describe
+    let budgeted = rows.iter().any(|r| r["setting"]["step_budget"].is_u64());
+    let budget_note = if budgeted {
+        format!(" The settings after the reference have a step budget per stage of {STEP_BUDGET_FACTOR} times the reference's longest stage, scaled by their time step (`step_budget` in tradeoff.json): one that does not settle within it fails.")
+    } else {
+        String::new()
+    };
     let mut s = format!(
-        "# Speed/accuracy trade of {}\n\nRelative change of each output from the reference ({reference}); time relative to the reference's ({:.1} s, {} thread(s)). `seed-2` and `seed-3` are {seeds} on the next two seeds: the pack-to-pack scatter (last line), below which a setting's change is not resolved by one run. The settings after the reference have a step budget per stage of {budget} times the reference's longest stage, scaled by their time step (`step_budget` in tradeoff.json): one that does not settle within it fails.\n\n| setting | fidelity | safety | particles | seed | time | K | G | porosity | onset |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "# Speed/accuracy trade of {}\n\nRelative change of each output from the reference ({reference}); time relative to the reference's ({:.1} s, {} thread(s)). `seed-2` and `seed-3` are {seeds} on the next two seeds: the pack-to-pack scatter (last line), below which a setting's change is not resolved by one run.{budget}\n\n| setting | fidelity | safety | particles | seed | time | K | G | porosity | onset |\n|---|---|---|---|---|---|---|---|---|---|\n",
         doc["scene"].as_str().unwrap_or(""),
         ref_seconds,
         doc["threads"],
-        budget = STEP_BUDGET_FACTOR,
+        budget = budget_note,
     );
     let e = |r: &Value, k: &str| r["errors"][k].as_f64().map(|x| format!("{x:.2e}")).unwrap_or("–".into());
     for r in &rows {
@@ -515,6 +522,11 @@ mod tests {
         assert!(md.contains("no fidelity to vary") && md.contains("the reference's setting"), "{md}");
         assert!(md.contains("failed: stage 5 did not reach equilibrium; lower time.safety |"), "{md}");
         assert!(!md.contains("kept:"), "{md}");
+        assert!(!md.contains("step budget"), "a study without budgets (made before them): {md}");
+        let mut budgeted = row("safety-x2", None, json!({}));
+        budgeted["setting"]["step_budget"] = json!(25_000);
+        let with_budget = json!({"scene": "u", "threads": 2, "rows": [row("reference", None, json!({})), budgeted]});
+        assert!(markdown(&with_budget).contains("step budget per stage of 5 times"));
         let cemented = json!({"scene": "c", "threads": 2, "rows": [row("reference", Some("exact"), json!({}))]});
         let md = markdown(&cemented);
         assert!(md.contains("exact fidelity") && md.contains("`table-r1` on the next two seeds"), "{md}");
