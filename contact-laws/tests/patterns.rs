@@ -80,6 +80,37 @@ fn contact_cement_fits_agree_inside_their_window_and_break_the_punch_bound_outsi
     }
 }
 
+/// Why the closed-form contact-cement theory sits above the engine for glass beads and epoxy
+/// (README, "Elastic moduli"): the pair's Λn = 0.083 lies below the fits' window, where the
+/// S_n fit grows faster than the solution as Λn falls. Inside the window its residual changes
+/// sign (the least-squares scatter, within the 7% tested above); at glass/epoxy it is high at
+/// every α of a cemented pack, and higher still further out (Λn = 0.05).
+#[test]
+fn sn_fit_overestimates_the_solution_for_glass_and_epoxy_below_its_window() {
+    let (grain, epoxy) = (Elastic::glass(), Elastic::epoxy());
+    let (lambda_n, _) = dny94_lambdas(&grain, &epoxy);
+    assert!((0.08..0.1).contains(&lambda_n), "glass/epoxy Λn = {lambda_n}");
+    let fit_error = |cement: Elastic, alpha: f64| {
+        let c = contact(grain, cement, 1.0, alpha, Geometry::PointContact);
+        let sn = stiffness(&c, Mode::Normal) / (2.0 * std::f64::consts::PI * cement.constrained_modulus());
+        dny94_fits(&grain, &cement, alpha).0 / sn - 1.0
+    };
+    for alpha in [0.1, 0.2, 0.3, 0.5] {
+        let e = fit_error(epoxy, alpha);
+        assert!(e > 0.02 && e < 0.07, "glass/epoxy α={alpha}: S_n fit {:+.2}% off the solution", 100.0 * e);
+        // the same pair with the cement's shear modulus scaled to Λn = 0.05: further off
+        let softer = Elastic::new(epoxy.shear_modulus * 0.05 / lambda_n, epoxy.poisson);
+        let e_out = fit_error(softer, alpha);
+        assert!(e_out > e + 0.05, "Λn = 0.05, α={alpha}: {:+.2}% vs {:+.2}%", 100.0 * e_out, 100.0 * e);
+    }
+    // inside the window the residual takes both signs
+    let inside: Vec<f64> = [0.2, 1.0]
+        .iter()
+        .map(|&l| fit_error(Elastic::new(epoxy.shear_modulus * l / lambda_n, epoxy.poisson), 0.2))
+        .collect();
+    assert!(inside[0] < 0.0 && inside[1] > 0.0, "inside the window: {inside:?}");
+}
+
 /// Appendix B: "twisting shear stresses ... qualitatively similar to Fig. 2": soft cement on a
 /// point contact concentrates the twisting traction near the centre, stiff at the cement edge.
 #[test]
