@@ -88,3 +88,31 @@ fn moduli_vs_cement_writes_the_moduli_and_repeats_for_threads_and_a_restart() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(physics(&m), physics(&moduli(&again)));
 }
+
+/// The issue's check on the shipped scene (1000 grains, its seed): the relaxed bulk modulus of
+/// every state is within 10% of the closed-form theory — Digby/Walton uncemented,
+/// contact-cement cemented — and below it (the theory is the affine limit, and its S_n fit
+/// is high for glass/epoxy); the relaxed moduli are below the affine ones (relaxation only
+/// softens), and the relaxed G falls further below its theory than K does (README, "Elastic
+/// moduli").
+#[test]
+fn relaxed_bulk_modulus_is_within_ten_percent_of_the_contact_cement_theory() {
+    let dir = tmpdir("moduli-1000");
+    let out = dir.join("out");
+    let o = run_scene(&root().join("scenarios/moduli-vs-cement.toml"), &out, 1000, 2, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let m = moduli(&out);
+    assert_eq!(m.len(), 4);
+    let f = |r: &serde_json::Value, k: &str| r[k].as_f64().unwrap();
+    for r in &m {
+        let label = r["label"].as_str().unwrap_or("?").to_string();
+        let k_gap = 1.0 - f(r, "bulk_modulus") / f(r, "bulk_modulus_theory");
+        let g_gap = 1.0 - f(r, "shear_modulus") / f(r, "shear_modulus_theory");
+        eprintln!("{label}: relaxed K {:.2}% below theory, G {:.2}%", 100.0 * k_gap, 100.0 * g_gap);
+        assert!(k_gap > 0.0 && k_gap <= 0.10, "{label}: relaxed K {:.2}% below theory", 100.0 * k_gap);
+        assert!(g_gap > k_gap, "{label}: G {:.2}% vs K {:.2}% below theory", 100.0 * g_gap, 100.0 * k_gap);
+        assert!(f(r, "bulk_modulus") < f(r, "bulk_modulus_affine"), "{label}");
+        assert!(f(r, "shear_modulus") < f(r, "shear_modulus_affine"), "{label}");
+        assert_eq!(r["theory"].as_str(), Some(if f(r, "cement_fraction") > 0.0 { "contact_cement" } else { "digby_walton" }));
+    }
+}
