@@ -113,6 +113,9 @@ fn relaxed_bulk_modulus_is_within_ten_percent_of_the_contact_cement_theory() {
         assert!(g_gap > k_gap, "{label}: G {:.2}% vs K {:.2}% below theory", 100.0 * g_gap, 100.0 * k_gap);
         assert!(f(r, "bulk_modulus") < f(r, "bulk_modulus_affine"), "{label}");
         assert!(f(r, "shear_modulus") < f(r, "shear_modulus_affine"), "{label}");
-        assert_eq!(r["theory"].as_str(), Some(if f(r, "cement_fraction") > 0.0 { "contact_cement" } else { "digby_walton" }));
+        assert_eq!(
+            r["theory"].as_str(),
+            Some(if f(r, "cement_fraction") > 0.0 { "contact_cement" } else { "digby_walton" })
+        );
     }
 }
