@@ -91,8 +91,8 @@ fn moduli_vs_cement_writes_the_moduli_and_repeats_for_threads_and_a_restart() {
 
 /// The issue's check on the shipped scene (1000 grains, its seed): the relaxed bulk modulus of
 /// every state is within 10% of the closed-form theory — Digby/Walton uncemented,
-/// contact-cement cemented — and below it (the theory is the affine limit, and its S_n fit
-/// is high for glass/epoxy); the relaxed moduli are below the affine ones (relaxation only
+/// contact-cement cemented — and below it (the theory is an affine, effective-medium estimate,
+/// and its S_n fit is high for glass/epoxy); the relaxed moduli are below the affine ones (relaxation only
 /// softens), and the relaxed G falls further below its theory than K does (README, "Elastic
 /// moduli").
 #[test]
